@@ -32,7 +32,7 @@
 
     ``over cut`` events: points whose start cut contains a node that their own search from
     the roots would not have reached (its parent is already within the threshold there);
-    counted on every 4th clustered point and scaled (``over_cut_sampled_points``).
+    counted on every 16th clustered point and scaled (``over_cut_sampled_points``).
     They cost time (more nodes and rays than needed), never accuracy. The geometry-based
     adjustment can only make common cuts coarser (lower bounds); the visibility-based one
     raises the representative's total, which also coarsens them, except where a probe's
@@ -159,7 +159,11 @@ def cluster_points(pts: ShadingPoints, grid: Grid, opts: SpatialOptions) -> Clus
     p = _host3(pts.si.p)
     n = _host3(pts.si.sh_frame.n)
     keys = cluster_keys(pts, grid, opts)
-    _, group = np.unique(keys, axis=0, return_inverse=True)
+    # one int64 per point (cell, material rank, bucket): a 1-D unique is much faster
+    _, mat = np.unique(keys[:, 1], return_inverse=True)
+    packed = (keys[:, 0] * (int(mat.max(initial=0)) + 1) + mat.reshape(-1)) \
+        * (int(keys[:, 2].max(initial=0)) + 1) + keys[:, 2]
+    _, group = np.unique(packed, return_inverse=True)
     group = group.reshape(-1)
     G = int(group.max()) + 1 if group.size else 0
     cnt = np.bincount(group, minlength=G).astype(np.float64)
@@ -205,7 +209,7 @@ class SpatialCoherence:
     searches for consecutive batches of the sorted points.
     """
 
-    OVER_CUT_STRIDE = 4
+    OVER_CUT_STRIDE = 16
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int):
@@ -283,10 +287,15 @@ class SpatialCoherence:
             off, nodes = self._cuts.get(kind, (np.zeros(1, np.int64), np.zeros(0, np.int64)))
             lm = local[members]
             c = off[lm + 1] - off[lm] if members.size else np.zeros(0, np.int64)
-            seg = np.repeat(np.cumsum(c) - c, c)
-            idx = np.repeat(off[lm], c) + (np.arange(int(c.sum())) - seg)
-            point = np.concatenate([np.repeat(members, c), singles]).astype(np.uint32)
-            node = np.concatenate([nodes[idx], np.full(singles.size, tree.root)]).astype(np.uint32)
+            # entry e of member m: node nodes[off[m] + e - first entry of m] (32-bit indices)
+            n = int(c.sum())
+            shift = np.repeat((off[lm] - (np.cumsum(c) - c)).astype(np.int32), c)
+            node = np.empty(n + singles.size, np.uint32)
+            node[:n] = nodes[np.arange(n, dtype=np.int32) + shift]
+            node[n:] = tree.root
+            point = np.empty(n + singles.size, np.uint32)
+            point[:n] = np.repeat(members.astype(np.uint32), c)
+            point[n:] = singles
             start[kind] = (mi.UInt32(point), mi.UInt32(node))
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
             self.stats["nodes_saved"] += int(np.maximum(c - 1, 0).sum())

@@ -11,7 +11,8 @@ The working set is a flat list of entries per light kind (point, node, ``M G V``
 node's representative, estimate, error bound). One step is a few Dr.Jit kernels over the
 *frontier* (the entries created by the last step; the others are frozen, with per-point
 running totals and cut sizes): the refinement mask, compress, and the evaluation of the
-children; the frozen entries are checked against the final totals at the end. A child that shares its parent's representative re-uses
+children; the frozen entries are checked against the final totals at the end of a round.
+A child that shares its parent's representative re-uses
 the parent's ``M G V`` (no BSDF evaluation, no shadow ray). Refining all over-threshold
 entries of a point in one step leaves the stopping rule (and so the error guarantee)
 unchanged; when that would exceed ``max_cut_size``, only the entries with the largest
@@ -213,7 +214,7 @@ class CutSearch:
         err = self.bound(tree, pdata, point, node, cell)
         self._counters["nodes_evaluated"] += n_new
         e = Entries(mi.UInt32(point), mi.UInt32(node), mgv, mgv * I, err, vis)
-        dr.eval(e.mgv, e.est, e.err, e.vis, traced)
+        dr.eval(e.point, e.node, e.mgv, e.est, e.err, e.vis, traced)
         return e, traced
 
     def start_entries(self, n_points: int) -> dict:
@@ -250,7 +251,9 @@ class CutSearch:
         total = dr.zeros(mi.Color3f, P)   # running sum of the current cut's estimates
         size = dr.zeros(mi.UInt32, P)
         limited = dr.zeros(mi.Bool, P)
-        frozen = {k: [] for k in start}
+        frozen = {k: [] for k in start}   # parts checked at the end of a round
+        fresh = {k: [] for k in start}    # parts frozen in the current round
+        checked = dr.full(mi.Float, dr.inf, P)  # totals at the last check
         front = {}
         for kind, (pidx, node) in start.items():
             e, traced = self.evaluate(self.trees[kind], pts, pdata, pidx, node,
@@ -297,20 +300,26 @@ class CutSearch:
                     r = cand[k] & (mi.Int32(_bound_class(e.err, dr.gather(mi.Float, max_err, e.point))) <= ck)
                     ridx = dr.compress(r)
                     if dr.width(ridx) == 0:
-                        frozen[k].append(e)
+                        fresh[k].append(e)
                         continue
                     kidx = dr.compress(~r)
                     if dr.width(kidx):
-                        frozen[k].append(e.take(kidx))
+                        fresh[k].append(e.take(kidx))
                     tree = self.trees[k]
                     par = e.take(ridx)
-                    child = _cat(dr.gather(mi.UInt32, tree.left, par.node),
-                                 dr.gather(mi.UInt32, tree.right, par.node))
-                    prep = dr.gather(mi.UInt32, tree.rep, par.node)
-                    reuse = dr.gather(mi.UInt32, tree.rep, child) == _cat(prep, prep)
-                    new, traced = self.evaluate(tree, pts, pdata, _cat(par.point, par.point), child,
-                                                _cat(par.mgv, par.mgv), reuse,
-                                                _cat(par.vis, par.vis), probe, cell)
+                    # children: lane i < n is the left child of parent i, lane n + i the right
+                    # (gathers fused into the evaluation kernel, no copies)
+                    n = dr.width(ridx)
+                    lane = dr.arange(mi.UInt32, 2 * n)
+                    pi = dr.select(lane < n, lane, lane - n)
+                    pnode = dr.gather(mi.UInt32, par.node, pi)
+                    child = dr.select(lane < n, dr.gather(mi.UInt32, tree.left, pnode),
+                                      dr.gather(mi.UInt32, tree.right, pnode))
+                    reuse = dr.gather(mi.UInt32, tree.rep, child) == \
+                        dr.gather(mi.UInt32, tree.rep, pnode)
+                    new, traced = self.evaluate(tree, pts, pdata, dr.gather(mi.UInt32, par.point, pi),
+                                                child, dr.gather(mi.Color3f, par.mgv, pi), reuse,
+                                                dr.gather(mi.Bool, par.vis, pi), probe, cell)
                     _add3(total, new.est, new.point)
                     _add3(total, -par.est, par.point)
                     dr.scatter_reduce(dr.ReduceOp.Add, size, 1, par.point)
@@ -321,22 +330,35 @@ class CutSearch:
                 dr.eval(total, size, limited, nodes, rays, reused)
                 front = nxt
                 steps += 1
-            # the stopping rule against the final totals
+            # the stopping rule against the final totals: the entries frozen in this round
+            # are merged into one part (each entry is copied once) and checked; the parts of
+            # earlier rounds passed against the totals then, so only their points whose
+            # total has fallen since can fail. Failing entries go back to the frontier and
+            # are marked refined in place (err < 0).
             tot = _mean(total)
+            fell = tot < checked
             again = False
-            for k in list(frozen):
-                e = _concat_many(frozen[k])
-                frozen[k] = [e] if e is not None else []
-                if e is None:
-                    continue
-                viol = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
-                    ~dr.gather(mi.Bool, limited, e.point) & (dr.gather(mi.UInt32, size, e.point) < max_cut)
-                vidx = dr.compress(viol)
-                if dr.width(vidx):
+            for k in frozen:
+                new = _concat_many(fresh[k])
+                fresh[k] = []
+                if new is not None:
+                    frozen[k].append(new)
+                back = []
+                for i, e in enumerate(frozen[k]):
+                    viol = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
+                        ~dr.gather(mi.Bool, limited, e.point) & \
+                        (dr.gather(mi.UInt32, size, e.point) < max_cut)
+                    if new is None or i < len(frozen[k]) - 1:
+                        viol &= dr.gather(mi.Bool, fell, e.point)
+                    vidx = dr.compress(viol)
+                    if dr.width(vidx):
+                        back.append(e.take(vidx))
+                        dr.scatter(e.err, -1.0, vidx)
+                        dr.eval(e.err)
+                if back:
                     again = True
-                    front[k] = e.take(vidx)
-                    rest = dr.compress(~viol)
-                    frozen[k] = [e.take(rest)] if dr.width(rest) else []
+                    front[k] = _concat_many(back)
+            checked = tot
             if not again:
                 break
         self._counters["steps"] += steps
@@ -345,10 +367,11 @@ class CutSearch:
         bound = dr.zeros(mi.Float, P)
         cuts = {}
         for k, parts in frozen.items():
-            if parts:
-                dr.scatter_reduce(dr.ReduceOp.Add, bound, parts[0].err, parts[0].point)
-                if keep_cuts:
-                    cuts[k] = parts[0]
+            for e in parts:
+                dr.scatter_reduce(dr.ReduceOp.Add, bound, e.err, e.point, e.err >= 0)
+            if keep_cuts and parts:
+                live = _concat_many(parts)
+                cuts[k] = live.take(dr.compress(live.err >= 0))
         radiance = mi.Color3f(total)
         dr.eval(radiance, bound, size, rays, nodes)
         return CutResult(radiance, bound, size, rays, nodes, cuts, steps)
@@ -398,10 +421,3 @@ def _bound_class(err, max_err) -> "mi.UInt32":
     """floor(log2(max_err / err)) in 0..31: 0 for the largest bounds (inf included)."""
     ratio = dr.select(dr.isinf(max_err), dr.select(dr.isinf(err), 1.0, dr.inf), max_err / err)
     return mi.UInt32(dr.clip(dr.floor(dr.log2(dr.maximum(ratio, 1.0))), 0, NCLASS - 1))
-
-
-def _cat(a, b):
-    """Concatenate two Dr.Jit arrays (also 3-vectors) of the same type."""
-    if isinstance(a, (mi.Color3f, mi.Vector3f, mi.Point3f)):
-        return type(a)(*(dr.concat([a[i], b[i]]) for i in range(3)))
-    return dr.concat([a, b])
