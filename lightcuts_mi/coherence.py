@@ -20,7 +20,10 @@
        (the sketch's join test). Points are sorted by cluster before batching, so a cluster
        is split only at batch boundaries.
     3. **Common cuts.** The representatives' cuts are searched from the roots (one
-       wavefront for all the clusters of the frame), with the adjustments that keep them above the members' cuts:
+       wavefront for all the clusters of the frame, without the final re-check of frozen
+       entries against the final totals: that would only refine the common cut further,
+       and the members apply the full stopping rule themselves), with the adjustments
+       that keep them above the members' cuts:
        *geometry-based* (``adjust_geometry``): G_up is the smallest over the cell's 8
        corners; *visibility-based* (``adjust_visibility``): a light that the cluster member
        farthest from the representative sees, but the representative does not, counts as
@@ -258,7 +261,7 @@ class SpatialCoherence:
                 cell = (mi.Point3f(*(mi.Float(lo[:, i]) for i in range(3))),
                         mi.Point3f(*(mi.Float(hi[:, i]) for i in range(3))))
             common = s.search(reps, keep_cuts=True, probe=probe, cell=cell,
-                              threshold_scale=self.opts.common_cut_relax)
+                              threshold_scale=self.opts.common_cut_relax, final_check=False)
             for k, e in common.cuts.items():
                 parts[k][0].append(np.asarray(e.point, np.int64) + a)
                 parts[k][1].append(np.asarray(e.node, np.int64))

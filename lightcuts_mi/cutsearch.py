@@ -227,11 +227,13 @@ class CutSearch:
     # ---------------------------------------------------------------- search
     def search(self, pts: ShadingPoints, start: dict | None = None, keep_cuts: bool = False,
                probe: ShadingPoints | None = None, cell=None,
-               threshold_scale: float = 1.0) -> CutResult:
+               threshold_scale: float = 1.0, final_check: bool = True) -> CutResult:
         """Refine cuts for every point of ``pts``. ``start``: kind -> (point, node) arrays of
         a starting cut (every light of the kind covered once per point), default the roots.
         ``probe``, ``cell`` and ``threshold_scale`` (the threshold is multiplied by it) adjust
-        a common-cut search (see :meth:`evaluate`).
+        a common-cut search (see :meth:`evaluate`). ``final_check=False`` skips the
+        re-check of the frozen entries against the final totals (a common cut only needs
+        to be a valid starting cut: the members' own searches apply the full rule).
 
         Only the *frontier* (the entries created by the last step) is examined in a step:
         an entry that is not refined is frozen, and each point keeps a running total and
@@ -330,6 +332,13 @@ class CutSearch:
                 dr.eval(total, size, limited, nodes, rays, reused)
                 front = nxt
                 steps += 1
+            if not final_check:
+                for k in frozen:
+                    new = _concat_many(fresh[k])
+                    fresh[k] = []
+                    if new is not None:
+                        frozen[k].append(new)
+                break
             # the stopping rule against the final totals: the entries frozen in this round
             # are merged into one part (each entry is copied once) and checked; the parts of
             # earlier rounds passed against the totals then, so only their points whose

@@ -504,6 +504,10 @@ class _Records:
     left: "mi.UInt32"
     right: "mi.UInt32"
     root: "mi.UInt32"    #: per corner: the record of the tree's root
+    corner: "mi.UInt32" = None  #: the record's corner
+    node: "mi.UInt32" = None    #: the record's node
+    g_at: "mi.Color3f" = None   #: est / M_c(j_node): the corner's G V I of the node
+    m_pos: "mi.Bool" = None     #: mean M_c(j_node) > 0
 
 
 def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
@@ -537,7 +541,7 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     root = np.minimum(root, max(R - 1, 0))
     return _Records(mi.Color3f(*(mi.Float(acc[:, i]) for i in range(3))), mi.Float(gvr),
                     _u32(nv), _u32(ncut),
-                    mi.Bool(is_cut), _u32(left), _u32(right), _u32(root))
+                    mi.Bool(is_cut), _u32(left), _u32(right), _u32(root), _u32(c), _u32(n))
 
 
 def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
@@ -608,8 +612,19 @@ class ReconstructionCoherence(_ImageCoherence):
         px = np.concatenate(self._c_pixel) if self._c_pixel else np.zeros(0, np.int64)
         self._corner_pts = self._pts0.take(_u32(self._pix2pt[px])) if px.size else None
         for kind, tree in self.search.trees.items():
-            self._records[kind] = _build_records(tree.host, *self._corner_cuts(kind),
-                                                 self.n_corners)
+            rec = _build_records(tree.host, *self._corner_cuts(kind), self.n_corners)
+            # the corners' own material terms toward each record's representative, once per
+            # record (not once per traversal entry and corner)
+            if self._corner_pts is not None and dr.width(rec.node):
+                j = dr.gather(mi.UInt32, tree.rep, rec.node)
+                Mc, _ = _material_term(self._corner_pts, rec.corner, tree.lights, j)
+                rec.g_at = dr.select(Mc > 0, rec.est / Mc, 0.0)
+                rec.m_pos = _mean(Mc) > 0
+            else:
+                rec.g_at = dr.zeros(mi.Color3f, dr.width(rec.node))
+                rec.m_pos = dr.zeros(mi.Bool, dr.width(rec.node))
+            dr.eval(rec.g_at, rec.m_pos)
+            self._records[kind] = rec
         self._block_cid = self._pix2corner[leaves.corners]
 
     def _shade_interior(self, pts, leaf, pix):
@@ -670,12 +685,9 @@ class ReconstructionCoherence(_ImageCoherence):
                 # the corner's illumination G V I of the cluster: at/above its cut, its
                 # cut's estimate of the cluster divided by its own M toward j_n; below its
                 # cut node m, m's G V times I_n
-                cc = dr.gather(mi.UInt32, cids[c], pt)
-                Mc, _ = _material_term(self._corner_pts, cc, tree.lights, j, cand & ~b)
-                est = dr.gather(mi.Color3f, rec.est, r)
                 g = dr.select(b, dr.gather(mi.Float, rec.gv, r) * I,
-                              dr.select(Mc > 0, est / Mc, 0.0))
-                vis_all &= b | (_mean(Mc) > 0)
+                              dr.gather(mi.Color3f, rec.g_at, r, cand & ~b))
+                vis_all &= b | dr.gather(mi.Bool, rec.m_pos, r, cand & ~b)
                 mv = _mean(M * g)
                 lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
                 interp += dr.gather(mi.Float, wts[c], pt) * g
@@ -778,15 +790,16 @@ class ReconstructionCoherence(_ImageCoherence):
                 vidx = dr.compress(viol)
                 if dr.width(vidx):
                     again[k] = _take(e, vidx)
-                    rest = dr.compress(~viol)
-                    frozen[k] = [_take(e, rest)] if dr.width(rest) else []
+                    dr.scatter(e["err"], -1.0, vidx)   # refined: marked in place
+                    dr.eval(e["err"])
             if not again:
                 break
             front = {k: v for k, v in refine(again).items() if v is not None}
         bound = dr.zeros(mi.Float, P)
         for k, parts in frozen.items():
             if parts:
-                dr.scatter_reduce(dr.ReduceOp.Add, bound, parts[0]["err"], parts[0]["point"])
+                dr.scatter_reduce(dr.ReduceOp.Add, bound, parts[0]["err"], parts[0]["point"],
+                                  parts[0]["err"] >= 0)
         radiance = mi.Color3f(total)
         size = size - refined
         dr.eval(radiance, bound, size, rays, nodes)
