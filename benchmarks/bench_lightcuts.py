@@ -23,13 +23,12 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import sys
-import time
 
 import lightcuts_mi  # noqa: F401  (libLLVM, registration)
-import drjit as dr
 import mitsuba as mi
 import numpy as np
+from lightcuts_mi.bench import (brute_force_subset, print_rows, reference_at,  # noqa: F401
+                                rel_errors, shadow_ray_cost, vpl_params)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -37,68 +36,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def parse_res(s):
     w, h = s.lower().split("x")
     return int(w), int(h)
-
-
-def shadow_ray_cost(scene, pts, lights, n=1 << 20):
-    """Seconds per shadow ray (scene.ray_test) from these points to random lights."""
-    from lightcuts_mi.shading import light_terms
-
-    rng = np.random.default_rng(1)
-    pidx = mi.UInt32(rng.integers(0, pts.count, n).astype(np.uint32))
-    j = mi.UInt32(rng.integers(0, lights.count, n).astype(np.uint32))
-    _, ray, active = light_terms(pts, pidx, lights, j)
-    dr.eval(ray, active)
-    dr.sync_thread()
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        occ = scene.ray_test(ray, active)
-        dr.eval(occ)
-        dr.sync_thread()  # kernels run asynchronously
-        best = min(best, time.perf_counter() - t0)
-    return best / max(int(dr.count(active)[0]), 1)
-
-
-def rel_errors(test, ref, floor):
-    lit = ref > floor
-    return np.abs(test - ref)[lit] / ref[lit]
-
-
-def brute_force_subset(scene, lc, vpl: dict, n_points: int):
-    """Brute force over ``lc``'s VPLs at a stratified subset of the camera pass's first-hit
-    points. Returns (subset, L_bf, estimated full-frame brute-force time, camera pass)."""
-    from lightcuts_mi.shading import camera_pass
-
-    vpls = lc.vpls(scene)
-    cam = camera_pass(scene, scene.sensors()[0], 0, 1, lc.max_delta_depth)
-    pts = cam.points[0]
-    k = max(1, pts.count // n_points)
-    sub = pts.take(dr.arange(mi.UInt32, 0, pts.count, k))
-    bf = mi.load_dict({"type": "vpl", **vpl})
-    bf.begin_shading(scene, vpls, cam)
-    dr.sync_thread()
-    t0 = time.perf_counter()
-    L_bf = bf.shade_points(scene, vpls, sub)
-    dr.eval(L_bf)
-    dr.sync_thread()
-    t_sub = time.perf_counter() - t0
-    n_all = sum(p.count for p in cam.points)
-    return sub, np.array(L_bf).mean(0), t_sub * n_all / sub.count, cam
-
-
-def reference_at(args, res, sub):
-    """The path-traced reference (emitters hidden) at the subset's pixels, mean RGB."""
-    from lightcuts_mi.reference import path_max_depth, render_reference
-
-    ref, _ = render_reference(args.scene, max_depth=path_max_depth(args.indirect_depth),
-                              spp=args.ref_spp, res=res, hide_emitters=True,
-                              cache_dir=args.cache_dir)
-    return ref.mean(2).ravel()[np.array(sub.pixel)] * np.array(sub.weight).mean(0), ref
-
-
-def vpl_params(args) -> dict:
-    return dict(area_vpls=args.area_vpls, env_vpls=args.env_vpls,
-                indirect_vpls=args.indirect_vpls, indirect_depth=args.indirect_depth)
 
 
 def run(args):
@@ -130,7 +67,8 @@ def run(args):
         search = CutSearch(scene, lc.trees, lc.materials, args.threshold, lc.max_cut_size)
         lc_y = np.array(search.search(sub).radiance).mean(0)
         e_lb = rel_errors(lc_y, bf_y, 1e-3 * bf_y.mean())
-        ref_y, _ = reference_at(args, (w, h), sub)
+        ref_y, _ = reference_at(args.scene, (w, h), sub, indirect_depth=args.indirect_depth,
+                                spp=args.ref_spp, cache_dir=args.cache_dir)
         e_lr = rel_errors(lc_y, ref_y, 1e-3 * ref_y.mean())
         e_br = rel_errors(bf_y, ref_y, 1e-3 * ref_y.mean())
 
@@ -151,21 +89,6 @@ def run(args):
         })
         print_rows(rows[-1:], header=len(rows) == 1)
     return rows
-
-
-def print_rows(rows, header=True):
-    cols = list(rows[0].keys())
-    fmt = {"res": "{:>8}", "vpls": "{:>7d}", "bf pts": "{:>7d}"}
-    if header:
-        print("  ".join(f"{c:>11}" for c in cols))
-    for r in rows:
-        out = []
-        for c in cols:
-            v = r[c]
-            s = fmt[c].format(v) if c in fmt else (f"{v:.4g}" if isinstance(v, float) else str(v))
-            out.append(f"{s:>11}")
-        print("  ".join(out))
-    sys.stdout.flush()
 
 
 def common_args(p: argparse.ArgumentParser, res) -> argparse.ArgumentParser:

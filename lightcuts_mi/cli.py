@@ -7,6 +7,8 @@ Subcommands::
                         [--variant llvm_ad_rgb] [--stats-json STATS.json]
     lightcuts-mi reference SCENE.xml -o REF.exr [--indirect-depth 0] [--spp 256] [--res WxH]
     lightcuts-mi compare TEST.exr REF.exr [--json METRICS.json]
+    lightcuts-mi bench [--sweep resolution|lights|both] [--scene S] [--res WxH ...]
+                       [--modes ...] [--repeats N] [--ref-spp N] [--quick] [-o ROWS.csv|.json]
 
 ``-D name=value`` sets a scene ``<default>`` parameter when the scene (or a fragment it
 includes) declares ``name``, else an integrator parameter; integrator parameters are merged
@@ -33,6 +35,25 @@ INTEGRATORS = ("vpl", "lightcuts")
 EPILOG_RENDER = """example:
   lightcuts-mi render scenes/cbox_area.xml -o out/cbox.exr --res 256x256 --spp 1 \\
       -D area_vpls=4096 --stats-json out/cbox.json"""
+
+EPILOG_BENCH = """Each scene and resolution is rendered in every mode with the same VPLs and light trees,
+after an untimed warm-up round, the modes alternating for --repeats rounds; times are
+medians, speedup = time of 'none' / time of the mode (lightcuts_mi.bench). One row per run:
+time and phases, speedup, nodes and shadow rays per pixel, errors against the brute-force
+VPL sum (mean, p95) and the path-traced reference (mean, bias), clusters and over-cut
+(spatial). With -o the rows file is rewritten after each scene/resolution, and renders,
+error and cut-size heat maps go to <output stem>_images/ (unless --no-images).
+
+sweeps:
+  resolution  none, reconstruction, sharing, spatial at 1024x768 ... 128x96 on --scene
+              (default scenes/room.xml if present, else scenes/courtyard.xml)  [Figure 3]
+  lights      none vs spatial on scenes/lights_{disk,cylinder,sphere}.xml, 256 VPLs per
+              lamp, at 640x480 (skipped with a message while the files are missing) [Figure 4]
+
+examples:
+  lightcuts-mi bench --quick -o out/bench_quick.json          # a few minutes on 2 cores
+  lightcuts-mi bench --sweep both --repeats 3 -o notebooks/results/bench.json
+  lightcuts-mi bench --scene scenes/courtyard.xml --res 640x480 320x240 --modes none spatial"""
 
 
 class CLIError(Exception):
@@ -94,10 +115,10 @@ def _positive_int(name: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``lightcuts-mi`` (subcommands render, reference, compare)."""
+    """The argument parser of ``lightcuts-mi`` (subcommands render, reference, compare, bench)."""
     p = _Parser(prog=PROG, description=(
         "Render Mitsuba 3 scenes lit by many lights with Lightcuts (lightcuts_mi)."))
-    sub = p.add_subparsers(dest="command", required=True, metavar="{render,reference,compare}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{render,reference,compare,bench}")
 
     def common(sp):
         sp.add_argument("scene", help="Mitsuba 3 scene XML")
@@ -140,6 +161,41 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("test", help="test image (EXR)")
     c.add_argument("ref", help="reference image (EXR)")
     c.add_argument("--json", default=None, help="write the metrics as JSON")
+
+    b = sub.add_parser("bench", help="speedups of the coherence modes over 'none', with errors "
+                       "(resolution and light-complexity sweeps)", epilog=EPILOG_BENCH,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    b.add_argument("--sweep", choices=("resolution", "lights", "both"), default="resolution",
+                   help="which sweep (default: resolution)")
+    b.add_argument("--scene", default=None, help="scene of the resolution sweep")
+    b.add_argument("--res", nargs="+", type=_parse_res, default=None, metavar="WxH",
+                   help="resolutions (default: 1024x768 640x480 320x240 160x120 128x96; "
+                        "lights sweep 640x480)")
+    b.add_argument("--modes", nargs="+", default=None, metavar="MODE",
+                   help="coherence modes ('none' is always run first, as the baseline)")
+    b.add_argument("--repeats", type=_positive_int("--repeats"), default=None,
+                   help="timed rounds per resolution (default 3; --quick: 1)")
+    b.add_argument("--warmup", type=int, default=None, help="untimed rounds first (default 1)")
+    b.add_argument("--ref-spp", type=_positive_int("--ref-spp"), default=None,
+                   help="samples per pixel of the path-traced references (default 128)")
+    b.add_argument("--quick", action="store_true",
+                   help="laptop size: 160x120 and 80x60 (lights: 160x120), 1 repeat, 16-spp "
+                        "references, 512 VPLs per area light and 2048 indirect")
+    b.add_argument("--area-vpls", type=_positive_int("--area-vpls"), default=None,
+                   help="resolution sweep: VPLs per area light")
+    b.add_argument("--env-vpls", type=_positive_int("--env-vpls"), default=None)
+    b.add_argument("--indirect-vpls", type=int, default=None)
+    b.add_argument("--threshold", type=float, default=None, help="lightcuts error threshold")
+    b.add_argument("--bf-points", type=_positive_int("--bf-points"), default=None,
+                   help="shading points of the brute-force subset (default 2048)")
+    b.add_argument("-o", "--output", default=None, help="rows file: .csv or .json")
+    b.add_argument("--images", default=None, metavar="DIR",
+                   help="folder for the renders and heat maps (default with -o: <stem>_images)")
+    b.add_argument("--no-images", action="store_true", help="write no images")
+    b.add_argument("--cache-dir", default=None,
+                   help="reference cache folder (default: <scene folder>/.lightcuts_refcache)")
+    b.add_argument("--variant", default="llvm_ad_rgb",
+                   help="Mitsuba variant (llvm_ad_rgb, or cuda_ad_rgb on a GPU)")
     return p
 
 
@@ -402,12 +458,67 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    _setup_variant(args.variant)
+    from . import bench
+
+    out = _check_output(args.output, "output") if args.output else None
+    if out and os.path.splitext(out)[1].lower() not in (".csv", ".json"):
+        raise CLIError(f"output {out}: the file name must end in .csv or .json")
+    if args.scene is not None and not os.path.isfile(args.scene):
+        raise CLIError(f"scene not found: {args.scene}")
+    images = None if args.no_images else (
+        args.images or (os.path.splitext(out)[0] + "_images" if out else None))
+    if images:
+        images = os.path.dirname(_check_output(os.path.join(images, "x.exr"), "--images"))
+    cfg = bench.preset(
+        "quick" if args.quick else "full", scene=args.scene, resolutions=args.res,
+        lights_resolutions=args.res, modes=args.modes, lights_modes=args.modes,
+        repeats=args.repeats, warmup=args.warmup, ref_spp=args.ref_spp,
+        threshold=args.threshold, bf_points=args.bf_points, images_dir=images,
+        cache_dir=os.path.abspath(args.cache_dir) if args.cache_dir else None)
+    cfg.vpls = {**cfg.vpls, **{k: getattr(args, k) for k in ("area_vpls", "env_vpls", "indirect_vpls")
+                               if getattr(args, k) is not None}}
+    cfg.validate()
+    sweeps = ("resolution", "lights") if args.sweep == "both" else (args.sweep,)
+    tty = sys.stderr.isatty()
+    rows: list = []
+
+    def on_rows(new):
+        rows.extend(new)
+        if tty:
+            sys.stderr.write("\r\033[K")  # clear the progress bar's line
+            sys.stderr.flush()
+        bench.print_rows(new, header=len(rows) == len(new), cols=bench.TABLE_COLUMNS,
+                         widths=bench.TABLE_WIDTHS)
+        if out:
+            _make_folder(out, "output")
+            bench.write_rows(out, rows)
+
+    bar = progress_bar(sys.stderr)
+
+    def progress(phase, done, total):   # fixed-width phases: each redraw covers the last
+        bar(f"{phase[:44]:<44}", done, total)
+
+    bench.run_sweeps(cfg, sweeps, progress=progress if tty else None, on_rows=on_rows,
+                     log=lambda msg: print(f"{PROG}: {msg}", file=sys.stderr))
+    if not rows:
+        raise CLIError(f"bench --sweep {args.sweep}: nothing to run (see the message above)")
+    for m in dict.fromkeys(r["mode"] for r in rows if r["mode"] != "none"):
+        sp = ", ".join(f"{r['light'] or r['resolution']} {r['speedup']:.2f}"
+                       for r in rows if r["mode"] == m)
+        print(f"{PROG}: speedup of {m} over none: {sp}")
+    if out:
+        print(f"{PROG}: {len(rows)} rows -> {out}" + (f" (images in {images})" if images else ""))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``lightcuts-mi``; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
         return {"render": cmd_render, "reference": cmd_reference,
-                "compare": cmd_compare}[args.command](args)
+                "compare": cmd_compare, "bench": cmd_bench}[args.command](args)
     except KeyboardInterrupt:
         return _fail("interrupted")
     except CLIError as e:
