@@ -16,7 +16,9 @@ a new resolution recompiles most of them); then ``repeats`` rounds
 alternate the modes, so that drifts of a noisy machine hit all modes alike. A row's
 ``time`` is the median of its mode's render times (camera pass + shading) and its phases
 and counters are those of its median run; ``speedup`` = median time of ``none`` / median
-time of the mode, measured in the same rounds.
+time of the mode, measured in the same rounds; ``speedup_cpu`` the same ratio of the
+medians of the CPU seconds (all threads) of each render, steadier than wall time when other
+processes share the machine.
 
 Errors (every row): against the brute-force VPL sum at a stratified subset of the first-hit
 shading points (``bf_points``; mean and 95th percentile of the per-pixel relative error of
@@ -71,7 +73,7 @@ SCENE_VPLS = {"room": {"area_vpls": 1024, "indirect_vpls": 32000, "indirect_dept
               "hall": {"area_vpls": 1024, "env_vpls": 4096, "indirect_vpls": 495000,
                        "indirect_depth": 1}}
 #: columns of the printed table (rows hold more: see the module docstring)
-TABLE_COLUMNS = ("scene", "resolution", "mode", "time", "speedup", "nodes_per_px",
+TABLE_COLUMNS = ("scene", "resolution", "mode", "time", "speedup", "speedup_cpu", "nodes_per_px",
                  "rays_per_px", "err_bf_mean", "err_bf_p95", "err_ref_mean", "bias_ref",
                  "clusters", "over_cut")
 #: widths of the printed table's text columns (chunks printed one by one line up)
@@ -167,17 +169,10 @@ def light_scene_paths(scenes_dir: str = SCENES_DIR) -> dict[str, str]:
 
 
 def ensure_scene(path: str) -> None:
-    """Generate the meshes a scene needs when :mod:`lightcuts_mi.scenegen` knows it."""
-    try:
-        from . import scenegen
-    except ImportError:
-        return
-    if hasattr(scenegen, "ensure_for"):
-        scenegen.ensure_for(path)
-        return
-    stem = os.path.splitext(os.path.basename(path))[0]
-    if stem in getattr(scenegen, "SCENES", ()) and hasattr(scenegen, "ensure"):
-        scenegen.ensure([stem])
+    """Generate the meshes a scene needs (:func:`lightcuts_mi.scenegen.ensure_for`)."""
+    from . import scenegen
+
+    scenegen.ensure_for(path)
 
 
 def sweep_vpl_params(scene_path: str, overrides: dict | None = None,
@@ -383,6 +378,7 @@ def run_modes(job: Job, cfg: BenchConfig, tick: Callable[[str], None] | None = N
             runs[m].append((integ[m].stats["time_total_s"], dict(integ[m].stats)))
     stats = {m: sorted(r, key=lambda x: x[0])[len(r) // 2][1] for m, r in runs.items()}
     med = {m: statistics.median(t for t, _ in r) for m, r in runs.items()}
+    cpu = {m: statistics.median(s["time_cpu_s"] for _, s in r) for m, r in runs.items()}
 
     tick(f"{label} errors")
     ref_depth = int(job.vpl.get("indirect_depth", 1)) if job.vpl.get("indirect_vpls", 0) else 0
@@ -417,6 +413,7 @@ def run_modes(job: Job, cfg: BenchConfig, tick: Callable[[str], None] | None = N
             "resolution": f"{w}x{h}", "width": w, "height": h, "pixels": w * h, "mode": m,
             "repeats": cfg.repeats, "vpls": vpls.total, "threshold": cfg.threshold,
             "time": t, "speedup": t0 / t, "spread": (max(times) - min(times)) / t,
+            "cpu": cpu[m], "speedup_cpu": cpu[modes[0]] / cpu[m],
             **phases,
             "nodes_per_px": s["nodes_per_pixel"], "rays_per_px": s["shadow_rays_per_pixel"],
             "nodes_vs_none": s["nodes_evaluated"] / max(s0["nodes_evaluated"], 1),

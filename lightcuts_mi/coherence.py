@@ -53,6 +53,7 @@ import mitsuba as mi
 import numpy as np
 
 from .cutsearch import CutSearch, over_cut
+from .arrays import from_numpy, u32, vec3
 from .shading import ShadingPoints
 
 MODES = ("none", "spatial")
@@ -199,7 +200,7 @@ def _select_points(point, node, sample: np.ndarray, n_points: int):
     """The (point, node) entries whose point is in ``sample``."""
     keep = np.zeros(n_points, bool)
     keep[sample] = True
-    idx = dr.compress(dr.gather(mi.Bool, mi.Bool(keep), point))
+    idx = dr.compress(dr.gather(mi.Bool, from_numpy(mi.Bool, keep), point))
     return dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, node, idx)
 
 
@@ -237,7 +238,7 @@ class SpatialCoherence:
         t0 = time.perf_counter()
         cl = cluster_points(pts, self.grid, self.opts)
         o = np.argsort(cl.cluster, kind="stable")
-        sorted_pts = pts.take(mi.UInt32(o.astype(np.uint32)))
+        sorted_pts = pts.take(u32(o))
         self._cluster = cl.cluster[o]            # cluster per sorted point
         self._cursor = 0
         multi = np.flatnonzero(cl.size >= 2)
@@ -252,14 +253,13 @@ class SpatialCoherence:
         parts = {k: ([], []) for k in s.trees}
         for a in range(0, multi.size, self.batch_points):
             m = multi[a:a + self.batch_points]
-            reps = pts.take(mi.UInt32(cl.rep[m].astype(np.uint32)))
-            probe = pts.take(mi.UInt32(cl.far[m].astype(np.uint32))) \
+            reps = pts.take(u32(cl.rep[m]))
+            probe = pts.take(u32(cl.far[m])) \
                 if self.opts.adjust_visibility else None
             cell = None
             if self.opts.adjust_geometry:
                 lo, hi = self.grid.cell_bounds(cl.cell[m])
-                cell = (mi.Point3f(*(mi.Float(lo[:, i]) for i in range(3))),
-                        mi.Point3f(*(mi.Float(hi[:, i]) for i in range(3))))
+                cell = (vec3(mi.Point3f, lo), vec3(mi.Point3f, hi))
             common = s.search(reps, keep_cuts=True, probe=probe, cell=cell,
                               threshold_scale=self.opts.common_cut_relax, final_check=False)
             for k, e in common.cuts.items():
@@ -299,7 +299,7 @@ class SpatialCoherence:
             point = np.empty(n + singles.size, np.uint32)
             point[:n] = np.repeat(members.astype(np.uint32), c)
             point[n:] = singles
-            start[kind] = (mi.UInt32(point), mi.UInt32(node))
+            start[kind] = (u32(point), u32(node))
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
             self.stats["nodes_saved"] += int(np.maximum(c - 1, 0).sum())
         return start, local >= 0

@@ -29,6 +29,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .arrays import from_numpy, u32, vec3
 from .bounds import dist2_to_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import ShadingPoints, light_terms
@@ -57,14 +58,14 @@ class DeviceTree:
 
     @classmethod
     def from_host(cls, tree: LightTree, lights: PointLights) -> "DeviceTree":
-        v3 = lambda a, T=mi.Vector3f: T(*(mi.Float(np.ascontiguousarray(a[:, i])) for i in range(3)))  # noqa: E731
-        u = lambda a: mi.UInt32(np.where(a < 0, 0, a).astype(np.uint32))  # noqa: E731
+        v3 = lambda a, T=mi.Vector3f: vec3(T, a)  # noqa: E731
+        u = lambda a: u32(np.where(a < 0, 0, a))  # noqa: E731
         clamp = np.where(np.isfinite(tree.clamp), tree.clamp, np.float32(3.0e38))
         return cls(tree.kind, lights, tree.n_lights, tree.root, v3(tree.bmin), v3(tree.bmax),
-                   v3(tree.axis), mi.Float(tree.cos_half), v3(tree.intensity, mi.Color3f),
+                   v3(tree.axis), from_numpy(mi.Float, tree.cos_half), v3(tree.intensity, mi.Color3f),
                    u(tree.rep), u(tree.left), u(tree.right),
-                   mi.UInt32(np.where(tree.parent < 0, tree.root, tree.parent).astype(np.uint32)),
-                   mi.Float(clamp), tree)
+                   u32(np.where(tree.parent < 0, tree.root, tree.parent)),
+                   from_numpy(mi.Float, clamp), tree)
 
 
 @dataclass

@@ -92,6 +92,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .arrays import from_numpy, u32, vec3
 from .cutsearch import CutResult, CutSearch, _mean
 from .shading import ShadingPoints
 from .vpls import geometry
@@ -137,7 +138,7 @@ def _gather(v, idx):
 
 
 def _u32(a) -> "mi.UInt32":
-    return mi.UInt32(np.ascontiguousarray(a, dtype=np.uint32))
+    return u32(a)
 
 
 @dataclass
@@ -344,7 +345,7 @@ class _ImageCoherence:
         if ci.size:
             cr = self._corner_results()
             c = corner[ci]
-            put(ci, CutResult(mi.Color3f(*(mi.Float(cr[0][c, i]) for i in range(3))),
+            put(ci, CutResult(mi.Color3f(*(from_numpy(mi.Float, cr[0][c, i]) for i in range(3))),
                               dr.zeros(mi.Float, ci.size), _u32(cr[1][c]), _u32(cr[2][c]),
                               _u32(cr[3][c])))
         fi = np.flatnonzero(role == _ROLE_FALLBACK)
@@ -539,9 +540,9 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     right[inner] = np.searchsorted(keys, c[inner] * M + hr[n[inner]])
     root = np.searchsorted(keys, np.arange(n_corners) * M + host.root)
     root = np.minimum(root, max(R - 1, 0))
-    return _Records(mi.Color3f(*(mi.Float(acc[:, i]) for i in range(3))), mi.Float(gvr),
+    return _Records(vec3(mi.Color3f, acc), from_numpy(mi.Float, gvr),
                     _u32(nv), _u32(ncut),
-                    mi.Bool(is_cut), _u32(left), _u32(right), _u32(root), _u32(c), _u32(n))
+                    from_numpy(mi.Bool, is_cut), _u32(left), _u32(right), _u32(root), _u32(c), _u32(n))
 
 
 def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
@@ -636,7 +637,7 @@ class ReconstructionCoherence(_ImageCoherence):
         v = (y - lv.y0[leaf]) / np.maximum(lv.y1[leaf] - lv.y0[leaf], 1)
         w = np.stack([(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v], 1)
         cid = self._block_cid[leaf]
-        wts = [mi.Float(w[:, c]) for c in range(4)]
+        wts = [from_numpy(mi.Float, w[:, c]) for c in range(4)]
         cids = [_u32(cid[:, c]) for c in range(4)]
         pdata = s.point_data(pts)
         eps = dr.opaque(mi.Float, s.error_threshold)

@@ -39,6 +39,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .arrays import from_numpy, u32, vec3
 from .props import prop
 
 KINDS = ("omni", "oriented", "directional")
@@ -171,11 +172,11 @@ def _concat(kind: str, parts: dict, emitters_dr) -> PointLights | None:
     keep = np.isfinite(I).all(axis=1) & (I.max(axis=1) > 0) & np.isfinite(p).all(axis=1)
     if not keep.any():
         return None
-    v3 = lambda a, T: T(*(mi.Float(np.ascontiguousarray(a[keep, i])) for i in range(3)))  # noqa: E731
     return PointLights(
-        kind=kind, p=v3(p, mi.Point3f), n=v3(n, mi.Vector3f), intensity=v3(I, mi.Color3f),
-        clamp=mi.Float(cat(parts["clamp"])[keep]), emitter=mi.UInt32(cat(parts["emitter"])[keep]),
-        source=mi.UInt32(cat(parts["source"])[keep]),
+        kind=kind, p=vec3(mi.Point3f, p[keep]), n=vec3(mi.Vector3f, n[keep]),
+        intensity=vec3(mi.Color3f, I[keep]),
+        clamp=from_numpy(mi.Float, cat(parts["clamp"])[keep]),
+        emitter=u32(cat(parts["emitter"])[keep]), source=u32(cat(parts["source"])[keep]),
         emitters_dr=emitters_dr if kind == "omni" else None)
 
 

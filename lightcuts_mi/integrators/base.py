@@ -68,6 +68,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         if spp == 0:
             spp = sensor.sampler().sample_count()
         t0 = _now()
+        c0 = time.process_time()
         self.stats = {}
         report = self.progress or (lambda phase, done, total: None)
         with dr.suspend_grad():
@@ -112,6 +113,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "time_camera_s": t_cam,
             "time_shading_s": t_shade,
             "time_total_s": _now() - t0,
+            # CPU seconds of all threads: steadier than wall time on a shared machine
+            "time_cpu_s": time.process_time() - c0,
         })
         self.end_shading()
         return mi.TensorXf(image, shape=(cam.height, cam.width, 3))

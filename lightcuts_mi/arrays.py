@@ -1,0 +1,36 @@
+"""NumPy -> Dr.Jit arrays in Dr.Jit's own memory.
+
+Dr.Jit maps a NumPy buffer without copying it. A kernel that reads a buffer that is not
+64-byte aligned is generated with ``align 1`` loads, so the kernel's IR (and hash) depend
+on where NumPy happened to allocate: the same big kernel then misses the kernel cache and
+recompiles (0.1-0.3 s each time) from one render to the next. Every host array that enters
+the cut search goes through :func:`from_numpy`, which copies it into an aligned allocation
+(the copy kernel is tiny, so its two variants are cheap).
+"""
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+
+def from_numpy(T, a):
+    """A 1-D Dr.Jit array of type ``T`` (``mi.Float``, ``mi.UInt32``, ``mi.Bool``...)
+    holding a copy of ``a`` in aligned memory."""
+    x = T(np.ascontiguousarray(a))
+    n = dr.width(x)
+    y = dr.empty(T, n)
+    dr.scatter(y, x, dr.arange(mi.UInt32, n))
+    dr.eval(y)
+    return y
+
+
+def u32(a) -> "mi.UInt32":
+    """:func:`from_numpy` of indices."""
+    return from_numpy(mi.UInt32, np.asarray(a, dtype=np.uint32))
+
+
+def vec3(T, a):
+    """A 3-vector type ``T`` (``mi.Point3f``, ``mi.Color3f``...) from an (n, 3) array."""
+    a = np.asarray(a, dtype=np.float32)
+    return T(*(from_numpy(mi.Float, a[:, i]) for i in range(3)))
