@@ -4,37 +4,81 @@ Subcommands::
 
     lightcuts-mi render SCENE.xml -o OUT.exr [--integrator lightcuts] [--res 640x480] [--spp 4]
                         [-D name=value ...] [--coherence none] [--error-threshold 0.02]
-                        [--variant llvm_ad_rgb] [--stats-json STATS.json]
+                        [--variant llvm_ad_rgb] [--stats-json STATS.json] [--heatmaps]
     lightcuts-mi reference SCENE.xml -o REF.exr [--indirect-depth 0] [--spp 256] [--res WxH]
-    lightcuts-mi compare TEST.exr REF.exr [--json METRICS.json]
+                        [-D name=value ...] [--hide-emitters] [--variant ...] [--stats-json S.json]
+    lightcuts-mi compare TEST.exr REF.exr [--heatmap ERR.png | --no-heatmap] [--stats-json M.json]
     lightcuts-mi bench [--sweep resolution|lights|both] [--scene S] [--res WxH ...]
                        [--modes ...] [--repeats N] [--ref-spp N] [--quick] [-o ROWS.csv|.json]
 
 ``-D name=value`` sets a scene ``<default>`` parameter when the scene (or a fragment it
 includes) declares ``name``, else an integrator parameter; integrator parameters are merged
-over the scene's own ``<integrator>`` parameters when it is the same plugin.
+over the scene's own ``<integrator>`` parameters when it is the same plugin. ``render`` and
+``reference`` write ``OUT.exr`` plus a tone-mapped ``OUT.png`` preview; ``compare`` writes
+an error heat map (``TEST_error.png`` beside TEST unless told otherwise). The generated
+benchmark scenes (``room.xml``, ``hall.xml``) get their meshes written on first use
+(:func:`lightcuts_mi.scenegen.ensure_for`).
 
-Outputs are written only after the render succeeded, each atomically (temporary file +
-rename), so a failed run leaves no partial file and never clobbers an existing one.
-Mistakes (a missing or malformed scene, an unknown parameter value or variant, an
-unwritable output, a libLLVM that is too old) end with one line
-``lightcuts-mi: error: ...`` on stderr and exit status 2, never a traceback.
+Every output path is checked (its folder exists or can be created, and a file can be
+created there) before anything is rendered; outputs are written only after the render
+succeeded, each atomically (temporary file + rename), so a failed run leaves no partial
+file and never clobbers an existing one. Mistakes (a missing or malformed scene, an unknown
+parameter or value, an unsupported variant, an unwritable output, a libLLVM that is too
+old) end with one line ``lightcuts-mi: error: ...`` on stderr and exit status 2, never a
+traceback; an unexpected failure is one line too, with exit status 1
+(``LIGHTCUTS_MI_DEBUG=1`` shows its traceback).
 """
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import os
 import re
 import sys
+import tempfile
 
 PROG = "lightcuts-mi"
 EXIT_USAGE = 2
+EXIT_INTERNAL = 1
 INTEGRATORS = ("vpl", "lightcuts")
+DEFAULT_VARIANT = "llvm_ad_rgb"
 
-EPILOG_RENDER = """example:
+EPILOG_MAIN = """a session (each subcommand has --help with an example):
+  lightcuts-mi render scenes/cbox_area.xml -o out/cbox.exr --res 256x256 -D area_vpls=4096
+  lightcuts-mi reference scenes/cbox_area.xml -o out/ref.exr --res 256x256 --spp 256
+  lightcuts-mi compare out/cbox.exr out/ref.exr        # metrics; out/cbox_error.png
+  lightcuts-mi bench --quick -o out/bench.json         # speedups of the coherence modes
+
+Parameters of the integrators (vpl, lightcuts): README.md, section "Plugin reference"."""
+
+EPILOG_RENDER = """-D NAME=VALUE goes to the scene when it declares <default name="NAME">, else to the
+integrator (see README.md, "Plugin reference"); repeat it for several values. Writes OUT.exr
+and a tone-mapped OUT.png; --heatmaps adds OUT_cut_size.png and OUT_shadow_rays.png.
+
+examples:
   lightcuts-mi render scenes/cbox_area.xml -o out/cbox.exr --res 256x256 --spp 1 \\
-      -D area_vpls=4096 --stats-json out/cbox.json"""
+      -D area_vpls=4096 --stats-json out/cbox.json
+  lightcuts-mi render scenes/courtyard.xml -o out/court.exr --coherence spatial \\
+      --error-threshold 0.01 --heatmaps
+  lightcuts-mi render scenes/cbox_area.xml -o out/cbox_bf.exr --integrator vpl --res 128x128"""
+
+EPILOG_REFERENCE = """Renders with Mitsuba's own 'path' integrator in passes of --spp-per-pass samples and
+caches the result (keyed by the scene's XML, --res, --spp, -D, --seed, the variant), so a
+second run with the same settings is instant. Writes REF.exr and a tone-mapped REF.png.
+--indirect-depth 0 (the default) is direct light only, as a render without indirect VPLs;
+for a render with -D indirect_vpls=N, give the integrator's indirect_depth (1 by default).
+
+example:
+  lightcuts-mi reference scenes/cbox_area.xml -o out/ref.exr --res 256x256 --spp 512"""
+
+EPILOG_COMPARE = """Metrics (RMSE, relMSE, relative luminance errors over the lit pixels, mean bias, HDR-FLIP;
+see lightcuts_mi.metrics) of TEST against REF, both linear images of the same size. The
+heat map shows the per-pixel relative luminance error (unlit pixels grey), its colour bar
+topped at the 99th percentile unless --heatmap-max is given.
+
+example:
+  lightcuts-mi compare out/cbox.exr out/ref.exr --stats-json out/metrics.json"""
 
 EPILOG_BENCH = """Each scene and resolution is rendered in every mode with the same VPLs and light trees,
 after an untimed warm-up round, the modes alternating for --repeats rounds; times are
@@ -117,50 +161,75 @@ def _positive_int(name: str):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lightcuts-mi`` (subcommands render, reference, compare, bench)."""
     p = _Parser(prog=PROG, description=(
-        "Render Mitsuba 3 scenes lit by many lights with Lightcuts (lightcuts_mi)."))
+        "Render Mitsuba 3 scenes lit by many lights with Lightcuts (lightcuts_mi)."),
+        epilog=EPILOG_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, metavar="{render,reference,compare,bench}")
 
-    def common(sp):
-        sp.add_argument("scene", help="Mitsuba 3 scene XML")
-        sp.add_argument("-o", "--output", help="output EXR (default: out/<scene>.exr)")
-        sp.add_argument("--res", type=_parse_res, help="film size WIDTHxHEIGHT")
-        sp.add_argument("--spp", type=_positive_int("--spp"), help="samples per pixel")
+    def variant_option(sp):
+        sp.add_argument("--variant", default=DEFAULT_VARIANT,
+                        help=f"Mitsuba variant: {DEFAULT_VARIANT} (CPU, the default) or "
+                             "cuda_ad_rgb (NVIDIA GPU)")
+
+    def common(sp, what):
+        sp.add_argument("scene", metavar="SCENE.xml", help="Mitsuba 3 scene XML")
+        sp.add_argument("-o", "--output", metavar="OUT.exr",
+                        help=f"output EXR (default: out/<scene>{what}.exr); a PNG preview "
+                             "is written beside it")
+        sp.add_argument("--res", type=_parse_res, metavar="WxH",
+                        help="film size, e.g. 640x480 (default: the scene's)")
+        sp.add_argument("--spp", type=_positive_int("--spp"),
+                        help="samples per pixel (default: " + ("256)" if what else "the scene's)"))
         sp.add_argument("-D", dest="defines", action="append", type=_parse_define, default=[],
                         metavar="NAME=VALUE",
-                        help="a scene <default> parameter, or else an integrator parameter")
-        sp.add_argument("--variant", default="llvm_ad_rgb",
-                        help="Mitsuba variant (llvm_ad_rgb, or cuda_ad_rgb on a GPU)")
+                        help="a scene <default> parameter" + (
+                            "" if what else ", or else an integrator parameter"))
+        variant_option(sp)
         sp.add_argument("--seed", type=int, default=0, help="sampler seed")
+        sp.add_argument("--stats-json", default=None, metavar="FILE",
+                        help="also write the statistics printed on stdout as JSON")
 
     r = sub.add_parser("render", help="render a scene with a lightcuts_mi integrator",
+                       description="Render a Mitsuba 3 scene with the lightcuts (default) or the "
+                                   "vpl (brute-force) integrator.",
                        epilog=EPILOG_RENDER, formatter_class=argparse.RawDescriptionHelpFormatter)
-    common(r)
+    common(r, "")
     r.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="integrator (default: the scene's own if it is vpl/lightcuts, else lightcuts)")
-    r.add_argument("--coherence", default=None, help="lightcuts coherence strategy")
-    r.add_argument("--error-threshold", type=float, default=None, help="lightcuts error threshold")
-    r.add_argument("--stats-json", default=None, help="write the render statistics as JSON")
+    r.add_argument("--coherence", default=None, metavar="MODE",
+                   help="lightcuts coherence: none, spatial, reconstruction or sharing")
+    r.add_argument("--error-threshold", type=float, default=None, metavar="E",
+                   help="lightcuts relative error bound per node (default 0.02)")
     r.add_argument("--heatmaps", action="store_true",
                    help="also write heat-map PNGs of cut size and shadow rays per pixel (lightcuts)")
 
     f = sub.add_parser("reference", help="path-traced reference with Mitsuba's path integrator",
-                       epilog="example:\n  lightcuts-mi reference scenes/cbox_area.xml -o out/ref.exr "
-                              "--res 256x256 --spp 512",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    common(f)
-    f.add_argument("--indirect-depth", type=int, default=0,
+                       description="Render a converged reference with Mitsuba's 'path' "
+                                   "integrator (cached on disk).",
+                       epilog=EPILOG_REFERENCE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    common(f, "_ref")
+    f.add_argument("--indirect-depth", type=int, default=0, metavar="N",
                    help="bounces of indirect light (0: direct only = max_depth 2; -1: unbounded)")
-    f.add_argument("--spp-per-pass", type=_positive_int("--spp-per-pass"), default=32)
-    f.add_argument("--cache-dir", default=None,
+    f.add_argument("--hide-emitters", action="store_true",
+                   help="leave out directly seen emitters (as -D hide_emitters=true for render)")
+    f.add_argument("--spp-per-pass", type=_positive_int("--spp-per-pass"), default=32, metavar="N",
+                   help="samples per pass (bounds the memory; default 32)")
+    f.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="reference cache folder (default: <scene folder>/.lightcuts_refcache)")
     f.add_argument("--force", action="store_true", help="ignore a cached reference")
 
-    c = sub.add_parser("compare", help="error metrics of TEST against REF",
-                       epilog="example:\n  lightcuts-mi compare out/cbox.exr out/ref.exr",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    c.add_argument("test", help="test image (EXR)")
-    c.add_argument("ref", help="reference image (EXR)")
-    c.add_argument("--json", default=None, help="write the metrics as JSON")
+    c = sub.add_parser("compare", help="error metrics of TEST against REF, and an error heat map",
+                       description="Compare a rendered image with a reference.",
+                       epilog=EPILOG_COMPARE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    c.add_argument("test", metavar="TEST", help="test image (EXR, or any format Mitsuba reads)")
+    c.add_argument("ref", metavar="REF", help="reference image, the same size")
+    c.add_argument("--heatmap", default=None, metavar="FILE.png",
+                   help="error heat map PNG (default: <TEST folder>/<TEST stem>_error.png)")
+    c.add_argument("--no-heatmap", action="store_true", help="write no heat map")
+    c.add_argument("--heatmap-max", type=float, default=None, metavar="E",
+                   help="relative error at the top of the colour bar (default: the 99th "
+                        "percentile); larger errors are clipped to it")
+    c.add_argument("--stats-json", "--json", dest="json", default=None, metavar="FILE",
+                   help="also write the metrics as JSON")
 
     b = sub.add_parser("bench", help="speedups of the coherence modes over 'none', with errors "
                        "(resolution and light-complexity sweeps)", epilog=EPILOG_BENCH,
@@ -194,8 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-images", action="store_true", help="write no images")
     b.add_argument("--cache-dir", default=None,
                    help="reference cache folder (default: <scene folder>/.lightcuts_refcache)")
-    b.add_argument("--variant", default="llvm_ad_rgb",
-                   help="Mitsuba variant (llvm_ad_rgb, or cuda_ad_rgb on a GPU)")
+    variant_option(b)
     return p
 
 
@@ -219,9 +287,20 @@ def _fail(msg: str) -> int:
 
 # ----------------------------------------------------------------------------- outputs
 
+def _probe(folder: str) -> str | None:
+    """None if a file can be created in ``folder`` (tried, then removed), else the reason."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".lightcuts-mi-probe-")
+    except OSError as e:
+        return e.strerror or type(e).__name__
+    os.close(fd)
+    os.remove(tmp)
+    return None
+
+
 def _check_output(path: str, what: str, ext: str | None = None) -> str:
-    """Absolute ``path`` if it can be written (its folder exists or can be created);
-    creates nothing, so a failed run leaves no trace."""
+    """Absolute ``path`` if it can be written (its folder exists or can be created, and a
+    file can be created there); leaves nothing behind, so a failed run leaves no trace."""
     path = os.path.abspath(path)
     if ext is not None and not path.lower().endswith(ext):
         raise CLIError(f"{what} {path}: the file name must end in {ext}")
@@ -233,8 +312,11 @@ def _check_output(path: str, what: str, ext: str | None = None) -> str:
         probe = os.path.dirname(probe)
     if not os.path.isdir(probe):
         raise CLIError(f"cannot create the folder of {what} {path}: {probe} is not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CLIError(f"cannot write {what} {path}: folder {probe} is not writable")
+    why = None if os.access(probe, os.W_OK | os.X_OK) else "permission denied"
+    why = why or _probe(probe)
+    if why:
+        raise CLIError(f"cannot write {what} {path}: folder {probe} is not writable ({why}); "
+                       "choose another path")
     return path
 
 
@@ -281,29 +363,86 @@ def format_stats(stats: dict) -> str:
 
 # ----------------------------------------------------------------------------- commands
 
+def supported_variants(mi) -> list[str]:
+    """The installed Mitsuba variants lightcuts_mi renders with (JIT, RGB)."""
+    return [v for v in mi.variants() if v.startswith(("llvm_", "cuda_")) and v.endswith("_rgb")]
+
+
 def _setup_variant(variant: str):
+    import warnings
+
     import lightcuts_mi  # configures libLLVM before drjit loads, registers the integrators
     import mitsuba as mi
+    from ._llvm import INSTALL_HINT
 
+    ok = supported_variants(mi)
+    accepted = ", ".join(ok) or "none installed"
     if variant not in mi.variants():
-        raise CLIError(f"unknown variant {variant!r}; available JIT variants: " + ", ".join(
-            v for v in mi.variants() if not v.startswith("scalar")))
-    if not (variant.startswith("llvm_") or variant.startswith("cuda_")):
-        raise CLIError(f"variant {variant!r}: lightcuts_mi needs a JIT variant "
-                       "(llvm_* or cuda_*, e.g. llvm_ad_rgb)")
+        raise CLIError(f"unknown variant {variant!r}; accepted: {accepted}")
+    if variant not in ok:
+        why = ("needs a JIT variant (llvm_* or cuda_*)" if variant.startswith("scalar")
+               else "renders RGB only")
+        raise CLIError(f"variant {variant!r} is not supported: lightcuts_mi {why}; use "
+                       f"--variant {DEFAULT_VARIANT} (CPU)"
+                       + (" or cuda_ad_rgb (NVIDIA GPU)" if "cuda_ad_rgb" in ok else ""))
+    cuda = variant.startswith("cuda_")
+
+    def unavailable() -> CLIError:
+        if cuda:
+            return CLIError(f"variant {variant!r} needs CUDA (an NVIDIA GPU and its driver), "
+                            "which Dr.Jit cannot use on this machine; render on the CPU with "
+                            f"--variant {DEFAULT_VARIANT}")
+        chosen = os.environ.get("DRJIT_LIBLLVM_PATH")
+        return CLIError(f"variant {variant!r} needs Dr.Jit's LLVM backend, which could not load "
+                        + (f"DRJIT_LIBLLVM_PATH={chosen}" if chosen else "a libLLVM")
+                        + f": {INSTALL_HINT}")
+
     try:
-        mi.set_variant(variant)
+        with warnings.catch_warnings():  # the same text is raised below as one error line
+            warnings.filterwarnings("ignore", message="Dr.Jit loaded libLLVM")
+            mi.set_variant(variant)
         lightcuts_mi.require_jit_variant()
         import drjit as dr
-        backend = dr.JitBackend.CUDA if variant.startswith("cuda_") else dr.JitBackend.LLVM
-        if not dr.has_backend(backend):
-            raise CLIError(f"variant {variant!r}: the {backend.name} backend is not available on "
-                           "this machine (no GPU/driver, or no libLLVM)")
+        if not dr.has_backend(dr.JitBackend.CUDA if cuda else dr.JitBackend.LLVM):
+            raise unavailable()
     except CLIError:
         raise
+    except lightcuts_mi._llvm.LLVMVersionError as e:
+        raise CLIError(f"variant {variant!r} cannot be used: {e}") from None
     except (ImportError, RuntimeError) as e:
-        raise CLIError(f"variant {variant!r} cannot be used: {error_line(e)}") from None
+        text = error_line(e)
+        if "backend" in text and ("initialized" in text or "inactive" in text
+                                  or "could not be found" in text):
+            raise unavailable() from None
+        raise CLIError(f"variant {variant!r} cannot be used: {text}") from None
     return mi
+
+
+def _scene_file(path: str) -> str:
+    """The scene's absolute path, after checking it exists and writing the meshes of a
+    generated benchmark scene (room.xml, hall.xml: ``generated/<stem>_*.ply``) if they are
+    missing."""
+    from . import scenegen
+    from .scene_io import _check_path
+
+    path = _check_path(path)  # SceneError: not found / not a file, with what to do
+    stem = os.path.splitext(os.path.basename(path))[0]
+    try:
+        with open(path, errors="replace") as fh:
+            generated = f"generated/{stem}_" in fh.read()   # not just any 'room.xml'
+    except OSError as e:
+        raise CLIError(f"cannot read scene {path}: {e.strerror or e}") from None
+    if stem in scenegen.SCENES and generated:
+        gen = os.path.join(os.path.dirname(path), "generated")
+        if not os.path.isfile(os.path.join(gen, f"{stem}.json")):
+            print(f"{PROG}: writing the meshes of {os.path.basename(path)} into {gen} "
+                  "(once)", file=sys.stderr)
+        try:
+            scenegen.ensure_for(path)
+        except OSError as e:
+            raise CLIError(f"cannot write the meshes of {path} into {gen}: "
+                           f"{e.strerror or e}") from None
+    return path
 
 
 def _default_output(scene: str, suffix: str = "") -> str:
@@ -311,9 +450,10 @@ def _default_output(scene: str, suffix: str = "") -> str:
     return os.path.join("out", f"{stem}{suffix}.exr")
 
 
-def _split_defines(scene_path: str, defines) -> tuple[dict, dict]:
+def _split_defines(scene_path: str, defines) -> tuple[dict, dict, set]:
     """-D values: names the scene declares as ``<default>`` (its includes too) go to the
-    scene, the rest to the integrator (coerced to int/float/bool where they read so)."""
+    scene, the rest to the integrator (coerced to int/float/bool where they read so).
+    Returns (scene parameters, integrator parameters, the declared names)."""
     from .scene_io import scene_defaults
 
     declared = set(scene_defaults(scene_path))  # SceneError for a missing/malformed scene
@@ -323,21 +463,40 @@ def _split_defines(scene_path: str, defines) -> tuple[dict, dict]:
             scene_params[k] = v
         else:
             integ_params[k] = _coerce(v)
-    return scene_params, integ_params
+    return scene_params, integ_params, declared
 
 
-def _make_integrator(mi, name: str, params: dict):
+def integrator_parameters(name: str) -> list[str]:
+    """The documented XML parameters of integrator ``name`` (its docstring's table)."""
+    from .docs import integrator_docs
+
+    rows = integrator_docs().get(name, (None, [[]]))[1][1:]
+    return [n.strip() for r in rows for n in r[0].split(",") if n.strip()]
+
+
+def _unknown_parameter(name: str, unknown: list[str], declared) -> str:
+    known = integrator_parameters(name)
+    parts = []
+    for n in unknown:
+        close = difflib.get_close_matches(n, known + sorted(declared), n=1)
+        parts.append(repr(n) + (f" (did you mean {close[0]!r}?)" if close else ""))
+    where = (f"the scene's <default>s are {', '.join(sorted(declared))}" if declared
+             else "the scene declares no <default>")
+    return (f"integrator '{name}' has no parameter {', '.join(parts)}, and it is not a "
+            f"<default> of the scene: the parameters of '{name}' are {', '.join(known)}; "
+            f"{where}")
+
+
+def _make_integrator(mi, name: str, params: dict, declared=()):
     """Instantiate integrator ``name`` with ``params``; a bad value raises CLIError naming
-    the integrator and the parameter."""
+    the integrator and the parameter (an unknown name: with the accepted ones)."""
     try:
         return mi.load_dict({**params, "type": name})
     except (RuntimeError, ValueError, TypeError) as e:
         text = str(e)
         if "unreferenced propert" in text:
             names = re.findall(r'^\s*-\s*\w+\s+"([^"]+)"', text, flags=re.M)
-            raise CLIError(f"integrator '{name}' has no parameter "
-                           + ", ".join(repr(n) for n in names or ["?"])
-                           + " (and it is not a <default> of the scene)") from None
+            raise CLIError(_unknown_parameter(name, names or ["?"], declared)) from None
         raise CLIError(f"integrator '{name}': {error_line(e)}") from None
 
 
@@ -353,6 +512,10 @@ def progress_bar(stream, width: int = 30):
     return progress
 
 
+def _preview_path(exr: str) -> str:
+    return os.path.splitext(exr)[0] + ".png"
+
+
 def cmd_render(args) -> int:
     mi = _setup_variant(args.variant)
     import numpy as np
@@ -360,31 +523,42 @@ def cmd_render(args) -> int:
     from .imageio import write_exr, write_png_preview
     from .scene_io import integrator_params, load_scene
 
+    # every output is checked before the (possibly long) render
     out = _check_output(args.output or _default_output(args.scene), "output", ".exr")
-    png = os.path.splitext(out)[0] + ".png"
+    png = _check_output(_preview_path(out), "preview")
+    stem = os.path.splitext(out)[0]
+    heatmaps = {key: _check_output(f"{stem}_{key}.png", "heat map")
+                for key in ("cut_size", "shadow_rays")} if args.heatmaps else {}
     stats_path = _check_output(args.stats_json, "--stats-json") if args.stats_json else None
 
-    scene_params, integ = _split_defines(args.scene, args.defines)
+    scene_path = _scene_file(args.scene)
+    scene_params, integ, declared = _split_defines(scene_path, args.defines)
     if args.coherence is not None:
         integ["coherence"] = args.coherence
     if args.error_threshold is not None:
         integ["error_threshold"] = args.error_threshold
     if args.heatmaps:
         integ["aovs"] = True
-    own = integrator_params(args.scene, scene_params)
+    own = integrator_params(scene_path, scene_params)
     own_name = own.get("type")
     name = args.integrator or (own_name if own_name in INTEGRATORS else "lightcuts")
     if args.heatmaps and name != "lightcuts":
-        raise ValueError("option --heatmaps needs the lightcuts integrator (cut sizes and shadow rays "
-                         f"per pixel); got '{name}'")
+        raise CLIError("option --heatmaps needs the lightcuts integrator (cut sizes and shadow "
+                       f"rays per pixel); got '{name}'")
+    for opt, key in (("--coherence", "coherence"), ("--error-threshold", "error_threshold")):
+        if name != "lightcuts" and getattr(args, key) is not None:
+            raise CLIError(f"option {opt} is a parameter of the lightcuts integrator, not of "
+                           f"'{name}'; drop it or use --integrator lightcuts")
     base = {k: v for k, v in own.items() if k != "type"} if name == own_name else {}
     params = {**base, **integ}
-    _make_integrator(mi, name, params)  # validates the parameters with a clear message
-    scene = load_scene(args.scene, res=args.res, spp=args.spp, params=scene_params,
+    _make_integrator(mi, name, params, declared)  # validates the parameters with a clear message
+    scene = load_scene(scene_path, res=args.res, spp=args.spp, params=scene_params,
                        integrator={"type": name, **params})
     integrator = scene.integrator()
     if sys.stderr.isatty():  # a progress bar on a terminal, nothing when piped
-        integrator.progress = progress_bar(sys.stderr)
+        bar = progress_bar(sys.stderr)
+        label = {"shading": "cuts and shading"} if name == "lightcuts" else {}
+        integrator.progress = lambda phase, done, total: bar(label.get(phase, phase), done, total)
     img = integrator.render(scene, scene.sensors()[0], seed=args.seed, spp=args.spp or 0)
     arr = np.array(img, dtype=np.float32)
 
@@ -395,13 +569,11 @@ def cmd_render(args) -> int:
     stats = dict(getattr(integrator, "stats", {}) or {})
     stats["output"] = out
     stats["preview"] = png
-    if args.heatmaps:
+    if heatmaps:
         from .imageio import write_heatmap_png
 
-        stem = os.path.splitext(out)[0]
-        for key, label in (("cut_size", "cut size"), ("shadow_rays", "shadow rays")):
-            path = f"{stem}_{key}.png"
-            write_heatmap_png(path, integrator.aov_images[key], label)
+        for key, path in heatmaps.items():
+            write_heatmap_png(path, integrator.aov_images[key], key.replace("_", " "))
             stats[f"heatmap_{key}"] = path
     if stats_path:
         _make_folder(stats_path, "--stats-json")
@@ -413,46 +585,106 @@ def cmd_render(args) -> int:
 
 def cmd_reference(args) -> int:
     _setup_variant(args.variant)
+    import time
+
     from . import reference
-    from .imageio import write_exr
+    from .imageio import write_exr, write_png_preview
 
     out = _check_output(args.output or _default_output(args.scene, "_ref"), "output", ".exr")
-    scene_params, rest = _split_defines(args.scene, args.defines)
+    png = _check_output(_preview_path(out), "preview")
+    stats_path = _check_output(args.stats_json, "--stats-json") if args.stats_json else None
+    scene_path = _scene_file(args.scene)
+    scene_params, rest, declared = _split_defines(scene_path, args.defines)
     if rest:
         raise CLIError("reference: unknown scene parameter(s) " + ", ".join(rest)
-                       + " (not declared as <default> in the scene)")
+                       + " (not declared as <default> in the scene; "
+                       + (f"it declares {', '.join(sorted(declared))}" if declared
+                          else "it declares none")
+                       + "); the path tracer takes --indirect-depth, --spp and --hide-emitters")
     if args.cache_dir is not None:
         args.cache_dir = os.path.abspath(args.cache_dir)
     max_depth = reference.path_max_depth(args.indirect_depth)
+    spp = args.spp or 256
     before = reference.render_count()
+    t0 = time.perf_counter()
     img, cached = reference.render_reference(
-        args.scene, max_depth=max_depth, spp=args.spp or 256, spp_per_pass=args.spp_per_pass,
+        scene_path, max_depth=max_depth, spp=spp, spp_per_pass=args.spp_per_pass,
         res=args.res, params=scene_params, seed=args.seed, variant=args.variant,
-        cache_dir=args.cache_dir, force=args.force)
+        cache_dir=args.cache_dir, force=args.force, hide_emitters=args.hide_emitters)
+    seconds = time.perf_counter() - t0
     hit = reference.render_count() == before
     _make_folder(out, "output")
     write_exr(out, img)
-    print(f"{PROG}: reference of {args.scene} (path, max_depth {max_depth}, "
-          f"{args.spp or 256} spp) -> {out}")
-    print(format_stats({"width": img.shape[1], "height": img.shape[0],
-                        "cache": cached, "cache_hit": hit}))
+    write_png_preview(png, img)
+    stats = {"integrator": "path", "width": img.shape[1], "height": img.shape[0], "spp": spp,
+             "max_depth": max_depth, "hide_emitters": args.hide_emitters,
+             "time_total_s": seconds, "cache": cached, "cache_hit": hit,
+             "output": out, "preview": png}
+    if stats_path:
+        _make_folder(stats_path, "--stats-json")
+        _write_json(stats_path, stats)
+    print(f"{PROG}: reference of {args.scene} (path, max_depth {max_depth}, {spp} spp"
+          f"{', from the cache' if hit else ''}) -> {out} (+ {os.path.basename(png)})")
+    print(format_stats(stats))
     return 0
 
 
-def cmd_compare(args) -> int:
+def _read(path: str, what: str):
     from .imageio import read_image
-    from .metrics import compare, format_metrics
 
-    json_path = _check_output(args.json, "--json") if args.json else None
-    imgs = []
-    for p in (args.test, args.ref):
-        if not os.path.isfile(p):
-            raise CLIError(f"image not found: {p}")
-        imgs.append(read_image(p))
-    m = compare(imgs[0], imgs[1])
+    if not os.path.isfile(path):
+        raise CLIError(f"{what} image not found: {path}")
+    try:
+        return read_image(path)
+    except (OSError, ValueError, RuntimeError) as e:
+        why = error_line(e).replace(f"cannot read image {path}: ", "")
+        raise CLIError(f"cannot read the {what} image {path}: {why} "
+                       "(is it an EXR, HDR, PFM or PNG file?)") from None
+
+
+def cmd_compare(args) -> int:
+    import numpy as np
+
+    from .metrics import compare, error_heatmap, format_metrics, lit_mask
+
+    if args.heatmap and args.no_heatmap:
+        raise CLIError("--heatmap and --no-heatmap exclude each other")
+    if args.heatmap_max is not None and not args.heatmap_max > 0:
+        raise CLIError(f"--heatmap-max must be > 0 (got {args.heatmap_max})")
+    test, ref = _read(args.test, "test"), _read(args.ref, "reference")
+    if test.shape != ref.shape:
+        raise CLIError(f"{args.test} is {test.shape[1]}x{test.shape[0]} but {args.ref} is "
+                       f"{ref.shape[1]}x{ref.shape[0]}: render both with the same --res")
+    heat = None
+    if args.heatmap:
+        heat = _check_output(args.heatmap, "heat map", ".png")
+    elif not args.no_heatmap:
+        try:
+            heat = _check_output(os.path.splitext(args.test)[0] + "_error.png", "heat map")
+        except CLIError as e:
+            raise CLIError(f"{e}, or pass --heatmap FILE.png or --no-heatmap") from None
+    json_path = _check_output(args.json, "--stats-json") if args.json else None
+    m = compare(test, ref)
+    print(f"{PROG}: {args.test} against {args.ref} ({test.shape[1]}x{test.shape[0]})")
     print(format_metrics(m))
+    if heat:
+        from .imageio import write_heatmap_png
+
+        err = error_heatmap(test, ref).astype(np.float64)
+        err[~lit_mask(ref)] = np.nan               # as the metrics: lit pixels only
+        finite = err[np.isfinite(err)]
+        top = args.heatmap_max
+        if top is None:
+            top = float(np.percentile(finite, 99)) if finite.size else 1.0
+        label = "rel. error" + (" (clipped at p99)" if args.heatmap_max is None else "")
+        if top > 0:
+            err = np.minimum(err, top)
+        _make_folder(heat, "heat map")
+        write_heatmap_png(heat, err, label)
+        m["heatmap"] = heat
+        print(f"{PROG}: error heat map -> {heat}")
     if json_path:
-        _make_folder(json_path, "--json")
+        _make_folder(json_path, "--stats-json")
         _write_json(json_path, {"test": os.path.abspath(args.test),
                                 "ref": os.path.abspath(args.ref), **m})
     return 0
@@ -525,6 +757,12 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(str(e))
     except (ValueError, OSError, RuntimeError, ImportError) as e:
         return _fail(error_line(e))
+    except Exception as e:  # a bug: still one line, the traceback on request
+        if os.environ.get("LIGHTCUTS_MI_DEBUG"):
+            raise
+        _fail(f"internal error, {type(e).__name__}: {error_line(e)} (rerun with "
+              "LIGHTCUTS_MI_DEBUG=1 for the traceback, and please report it)")
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

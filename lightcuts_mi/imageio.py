@@ -44,8 +44,16 @@ def _check_dest(path: str) -> str:
     return path
 
 
+def _new_file_mode() -> int:
+    """The permissions ``open()`` gives a new file (0o666 less the umask)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write(path: str, write_tmp: Callable[[str], None]) -> str:
-    """Call ``write_tmp(tmp_path)`` on a temporary file beside ``path``, then rename it."""
+    """Call ``write_tmp(tmp_path)`` on a temporary file beside ``path``, then rename it
+    (with the permissions of a plainly created file, not mkstemp's owner-only 0600)."""
     path = _check_dest(path)
     folder, name = os.path.split(path)
     ext = os.path.splitext(name)[1]
@@ -55,6 +63,7 @@ def _atomic_write(path: str, write_tmp: Callable[[str], None]) -> str:
         write_tmp(tmp)
         if not os.path.isfile(tmp) or os.path.getsize(tmp) == 0:
             raise OSError(f"writing {path} produced no data")
+        os.chmod(tmp, _new_file_mode())
         os.replace(tmp, path)
     except BaseException:
         try:

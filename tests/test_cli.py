@@ -2,8 +2,10 @@
 
 Every subprocess pays ~1-4 s of import + JIT, so scenes are tiny (8x8 .. 32x32, 64 VPLs).
 """
+import glob
 import json
 import os
+import pty
 import shutil
 import subprocess
 import sys
@@ -18,21 +20,29 @@ CBOX_AREA = os.path.join(ROOT, "scenes", "cbox_area.xml")
 STAT_KEYS = ("vpls_total", "shadow_rays", "time_total_s")
 
 
-def cli(*args, cwd=None, timeout=120):
-    """Run ``python -m lightcuts_mi ARGS``; returns the CompletedProcess (text mode)."""
+def cli(*args, cwd=None, timeout=120, env=None):
+    """Run ``python -m lightcuts_mi ARGS``; returns the CompletedProcess (text mode).
+    ``env``: variables to set (None values: removed) over this process's environment."""
+    full = None
+    if env is not None:
+        full = {**os.environ, **{k: v for k, v in env.items() if v is not None}}
+        for k in (k for k, v in env.items() if v is None):
+            full.pop(k, None)
     return subprocess.run([sys.executable, "-m", "lightcuts_mi", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout, env=full)
 
 
-def assert_usage_error(p, *mentions):
-    """Exit status 2, exactly one stderr line 'lightcuts-mi: error: ...' naming ``mentions``."""
+def assert_usage_error(p, *mentions, foreign_lines=0):
+    """Exit status 2, exactly one stderr line 'lightcuts-mi: error: ...' naming ``mentions``
+    (after ``foreign_lines`` lines that Dr.Jit itself prints, for a libLLVM it refuses)."""
     assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
     assert "Traceback" not in p.stderr and "Traceback" not in p.stdout, p.stderr
     lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1, p.stderr
-    assert lines[0].startswith("lightcuts-mi: error: "), lines[0]
+    assert len(lines) == 1 + foreign_lines, p.stderr
+    line = lines[-1]
+    assert line.startswith("lightcuts-mi: error: "), line
     for m in mentions:
-        assert m in lines[0], (m, lines[0])
+        assert m in line, (m, line)
 
 
 @pytest.fixture
@@ -70,7 +80,39 @@ def test_render_happy_path(tmp_path, integrator):
     assert 0.5 * 32 * 32 * 2 < stats["shading_points"] <= 32 * 32 * 2
     assert stats["shadow_rays"] > 0
     assert stats["width"] == 32 and stats["height"] == 32
+    assert stats["preview"] == str(png)
+    umask = os.umask(0o022)
+    os.umask(umask)
+    for f in (out, png, stats_json):              # as any new file, not owner-only 0600
+        assert f.stat().st_mode & 0o777 == 0o666 & ~umask, oct(f.stat().st_mode)
     assert not list(out.parent.glob(".*tmp*"))   # no temporary files left behind
+    assert "\r" not in p.stderr and "[#" not in p.stderr  # no progress bar when piped
+
+
+def test_render_progress_bar_on_a_terminal(tmp_path):
+    """On a terminal (a pty as stderr) the phases are drawn as progress bars."""
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "lightcuts_mi", "render", CBOX_AREA,
+                             "-o", tmp_path / "t.exr", "--res", "8x8", "--spp", "1",
+                             "-D", "area_vpls=16"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=slave)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    proc.stdout.read()
+    assert proc.wait(timeout=120) == 0
+    err = b"".join(chunks).decode()
+    for phase in ("VPLs and light trees", "camera pass", "cuts and shading"):
+        assert f"lightcuts-mi: {phase}" in err, err
+    assert "100.0%" in err and "\r" in err
 
 
 def test_render_heatmaps(tmp_path):
@@ -109,19 +151,39 @@ def test_render_scene_integrator_defaults_and_merge(tmp_path):
     assert read_image(tmp_path / "o.exr").shape == (8, 8, 3)
 
 
+def test_render_generated_scene_writes_its_meshes(tmp_path):
+    """room.xml on a fresh clone has no meshes yet: render writes them first (once)."""
+    shutil.copy(os.path.join(ROOT, "scenes", "room.xml"), tmp_path / "room.xml")
+    p = cli("render", "room.xml", "-o", "room.exr", "--res", "8x6", "--spp", "1",
+            "-D", "area_vpls=2", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "writing the meshes of room.xml" in p.stderr
+    assert (tmp_path / "generated" / "room.json").is_file()
+    assert len(list((tmp_path / "generated").glob("room_*.ply"))) > 5
+    assert read_image(tmp_path / "room.exr").shape == (6, 8, 3)
+
+
 # ----------------------------------------------------------------------------- reference
 
 def test_reference(tmp_path, scene_copy):
     out = tmp_path / "ref.exr"
-    p = cli("reference", scene_copy, "-o", out, "--res", "16x16", "--spp", "16",
-            "--cache-dir", tmp_path / "cache", cwd=tmp_path)
+    args = ["reference", scene_copy, "-o", out, "--res", "16x16", "--spp", "16",
+            "--cache-dir", tmp_path / "cache", "--stats-json", tmp_path / "r.json"]
+    p = cli(*args, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     img = read_image(out)
     assert img.shape == (16, 16, 3)
     assert np.isfinite(img).all() and img.mean() > 0.01
+    assert out.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"   # preview, as render
     cached = list((tmp_path / "cache").glob("cbox_area-d2-s16-*.exr"))
     assert len(cached) == 1
     np.testing.assert_array_equal(read_image(cached[0]), img)
+    stats = json.loads((tmp_path / "r.json").read_text())
+    assert stats["spp"] == 16 and stats["max_depth"] == 2 and stats["cache_hit"] is False
+    q = cli(*args, cwd=tmp_path)                  # the same settings: served from the cache
+    assert q.returncode == 0, q.stderr
+    assert "from the cache" in q.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["cache_hit"] is True
 
 
 # ----------------------------------------------------------------------------- compare
@@ -139,6 +201,25 @@ def test_compare(tmp_path):
     assert m["mean_bias"] == pytest.approx(0.1, abs=1e-4)
     assert m["rmse"] == pytest.approx(float(np.sqrt(np.mean((0.1 * ref) ** 2))), rel=1e-3)
     assert m["mean_rel_err"] == pytest.approx(0.1, abs=1e-4)
+    heat = tmp_path / "test_error.png"            # the error heat map, beside TEST by default
+    assert m["heatmap"] == str(heat) and str(heat) in p.stdout
+    assert read_image(heat).std() > 0             # colour bar and labels on a uniform map
+    q = cli("compare", "test.exr", "ref.exr", "--heatmap", "maps/err.png", "--stats-json",
+            "m2.json", cwd=tmp_path)
+    assert q.returncode == 0, q.stderr
+    assert (tmp_path / "maps" / "err.png").is_file()
+    assert json.loads((tmp_path / "m2.json").read_text())["rmse"] == pytest.approx(m["rmse"])
+    heat.unlink()
+    r = cli("compare", "test.exr", "ref.exr", "--no-heatmap", cwd=tmp_path)
+    assert r.returncode == 0 and not heat.exists()
+
+
+@pytest.mark.parametrize("command", ["render", "reference", "compare", "bench", None])
+def test_help_shows_an_example(command):
+    p = cli(*([command] if command else []), "--help")
+    assert p.returncode == 0 and p.stderr == ""
+    assert "example" in p.stdout
+    assert f"lightcuts-mi {command or 'render'} " in p.stdout.split("example")[-1]
 
 
 def test_entry_points(tmp_path):
@@ -170,8 +251,18 @@ ERROR_CASES = {
                       ["area_vpls", "-3"]),
     "unknown_param": (["render", "@cbox", "-o", "x.exr", "-D", "bogus_param=1"],
                       ["bogus_param"]),
+    "unknown_param_suggestion": (["render", "@cbox", "-o", "x.exr", "-D", "area_vpl=8"],
+                                 ["'area_vpl'", "did you mean 'area_vpls'", "res_x"]),
+    "coherence_with_vpl": (["render", "@cbox", "-o", "x.exr", "--integrator", "vpl",
+                            "--coherence", "spatial"], ["--coherence", "lightcuts"]),
     "unknown_variant": (["render", "@cbox", "-o", "x.exr", "--variant", "foo_rgb"],
-                        ["foo_rgb"]),
+                        ["foo_rgb", "llvm_ad_rgb"]),
+    "mono_variant": (["render", "@cbox", "-o", "x.exr", "--variant", "llvm_ad_mono"],
+                     ["llvm_ad_mono", "RGB", "--variant llvm_ad_rgb"]),
+    "scalar_variant": (["reference", "@cbox", "-o", "x.exr", "--variant", "scalar_rgb"],
+                       ["scalar_rgb", "JIT", "llvm_ad_rgb"]),
+    "output_in_proc": (["render", "@cbox", "-o", "/proc/lightcuts-mi-test/x.exr"],
+                       ["/proc", "not writable"]),
     "output_under_file": (["render", "@cbox", "-o", "blocker/sub/x.exr"], ["blocker"]),
     "stats_under_file": (["render", "@cbox", "-o", "x.exr", "--stats-json", "blocker/s.json"],
                          ["blocker", "stats"]),
@@ -182,6 +273,12 @@ ERROR_CASES = {
     "reference_output_under_file": (["reference", "@cbox", "-o", "blocker/x.exr"],
                                     ["blocker"]),
     "compare_missing": (["compare", "t.exr", "missing.exr"], ["missing.exr"]),
+    "compare_not_an_image": (["compare", "t.exr", "blocker"], ["blocker", "cannot read"]),
+    "compare_sizes_differ": (["compare", "t.exr", "t3.exr"], ["2x2", "3x3", "--res"]),
+    "compare_heatmap_not_png": (["compare", "t.exr", "t.exr", "--heatmap", "e.exr"],
+                                ["e.exr", ".png"]),
+    "compare_json_under_file": (["compare", "t.exr", "t.exr", "--json", "blocker/m.json"],
+                                ["blocker"]),
 }
 
 
@@ -190,7 +287,10 @@ def test_errors(tmp_path, scene_copy, case):
     args, mentions = ERROR_CASES[case]
     (tmp_path / "blocker").write_text("a file, not a folder")
     write_exr(tmp_path / "t.exr", np.ones((2, 2, 3), np.float32))
+    write_exr(tmp_path / "t3.exr", np.ones((3, 3, 3), np.float32))
     subst = {"@cbox": scene_copy.name, "@bad": _bad_xml(tmp_path)}
+    if case == "output_in_proc" and not os.path.isdir("/proc"):
+        pytest.skip("no /proc")
     before = sorted(os.listdir(tmp_path))
     cmd = [subst.get(a, a) for a in args]
     if cmd[0] != "compare":  # small, fast renders should a case unexpectedly get that far
@@ -215,3 +315,54 @@ def test_failed_render_keeps_existing_output(tmp_path, scene_copy):
             "-D", "area_vpls=-3", cwd=tmp_path)
     assert_usage_error(p, "area_vpls")
     assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_unwritable_output_folder_fails_before_rendering(tmp_path, scene_copy):
+    if os.geteuid() == 0:
+        pytest.skip("root may write into a read-only folder (the /proc case covers root)")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        p = cli("render", scene_copy.name, "-o", "ro/sub/x.exr", "--res", "8x8", cwd=tmp_path)
+        assert_usage_error(p, "ro", "not writable")
+        assert os.listdir(ro) == []
+    finally:
+        ro.chmod(0o755)
+
+
+def _has_cuda() -> bool:
+    return bool(glob.glob("/dev/nvidia[0-9]*")) or shutil.which("nvidia-smi") is not None
+
+
+@pytest.mark.skipif(_has_cuda(), reason="this machine has a GPU: cuda_ad_rgb may work")
+def test_cuda_variant_without_a_gpu(tmp_path, scene_copy):
+    write_exr(tmp_path / "keep.exr", np.full((2, 2, 3), 0.5, np.float32))
+    p = cli("render", scene_copy.name, "-o", "keep.exr", "--res", "8x8",
+            "--variant", "cuda_ad_rgb", cwd=tmp_path)
+    assert_usage_error(p, "cuda_ad_rgb", "needs CUDA", "--variant llvm_ad_rgb")
+    np.testing.assert_array_equal(read_image(tmp_path / "keep.exr"), 0.5)
+
+
+# Dr.Jit refuses libLLVM < 15 itself (and prints one line of its own, at import); 15 and 16
+# load and then abort on Mitsuba's kernels, which lightcuts_mi catches first
+OLD_LLVM = sorted(p for p in glob.glob("/usr/lib/*/libLLVM-1[56].so*")
+                  + glob.glob("/usr/lib/*/libLLVM.so.1[56]*") if os.path.isfile(p))
+ANCIENT_LLVM = sorted(p for p in glob.glob("/usr/lib/*/libLLVM-1[0-4].so*") if os.path.isfile(p))
+
+
+@pytest.mark.skipif(not OLD_LLVM, reason="no libLLVM 15/16 installed to test against")
+@pytest.mark.parametrize("command", ["render", "reference"])
+def test_too_old_llvm(tmp_path, scene_copy, command):
+    p = cli(command, scene_copy.name, "-o", "x.exr", "--res", "8x8", "--spp", "1",
+            env={"DRJIT_LIBLLVM_PATH": OLD_LLVM[0]}, cwd=tmp_path)
+    assert_usage_error(p, "libLLVM 1", "libllvm19", "DRJIT_LIBLLVM_PATH")
+    assert not (tmp_path / "x.exr").exists()
+
+
+@pytest.mark.skipif(not ANCIENT_LLVM, reason="no libLLVM < 15 installed to test against")
+def test_llvm_refused_by_drjit(tmp_path, scene_copy):
+    p = cli("render", scene_copy.name, "-o", "x.exr", "--res", "8x8",
+            env={"DRJIT_LIBLLVM_PATH": ANCIENT_LLVM[0]}, cwd=tmp_path)
+    assert_usage_error(p, ANCIENT_LLVM[0], "libllvm19", foreign_lines=1)
+    assert "too old" in p.stderr.splitlines()[0]        # Dr.Jit's own line
