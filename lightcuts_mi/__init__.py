@@ -34,13 +34,19 @@ class VariantError(RuntimeError):
     """The active Mitsuba variant cannot run lightcuts_mi."""
 
 
+def _supported(v) -> bool:
+    return v is not None and v.startswith(("llvm_", "cuda_")) and v.endswith("_rgb")
+
+
 def require_jit_variant() -> str:
-    """Return the active variant, or raise :class:`VariantError` if it is not a JIT one."""
+    """Return the active variant, or raise :class:`VariantError` if it is not an RGB JIT one
+    (the VPLs, bounds and metrics are RGB: mono, spectral and polarized variants are not
+    supported)."""
     v = mi.variant()
-    if v is None or not (v.startswith("llvm_") or v.startswith("cuda_")):
+    if not _supported(v):
         raise VariantError(
-            f"lightcuts_mi needs a JIT variant of Mitsuba (llvm_* or cuda_*, e.g. "
-            f"mi.set_variant('llvm_ad_rgb')); the active variant is {v!r}"
+            f"lightcuts_mi needs an RGB JIT variant of Mitsuba (llvm_ad_rgb or cuda_ad_rgb, "
+            f"e.g. mi.set_variant('llvm_ad_rgb')); the active variant is {v!r}"
         )
     if v.startswith("llvm_"):
         _llvm.check_loaded()
@@ -60,7 +66,7 @@ def register() -> None:
     v = mi.variant()
     if v is None:
         return
-    if not (v.startswith("llvm_") or v.startswith("cuda_")):
+    if not _supported(v):
         _register_scalar_stubs()
         return
     require_jit_variant()

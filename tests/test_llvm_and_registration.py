@@ -82,3 +82,16 @@ def test_scalar_variant_gets_a_clear_error():
     r = _run(code)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "ERR" in r.stdout and "JIT variant" in r.stdout and "llvm_ad_rgb" in r.stdout
+
+
+def test_mono_variant_gets_a_clear_error():
+    """Non-RGB JIT variants are refused when an integrator is made, not deep in a kernel."""
+    code = ("import lightcuts_mi, mitsuba as mi; mi.set_variant('llvm_ad_mono')\n"
+            "try:\n    mi.load_dict({'type': 'vpl'})\nexcept Exception as e:\n"
+            "    print('ERR', e)\n"
+            "mi.set_variant('llvm_ad_rgb')\n"
+            "print(isinstance(mi.load_dict({'type': 'lightcuts'}), mi.SamplingIntegrator))\n")
+    r = _run(code)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "ERR" in r.stdout and "RGB JIT variant" in r.stdout and "llvm_ad_mono" in r.stdout
+    assert r.stdout.split()[-1] == "True"
