@@ -1,7 +1,8 @@
 """Path-traced ground-truth references with Mitsuba's own ``path`` integrator, cached on disk.
 
-A reference is rendered in passes of ``spp_per_pass`` samples (bounded memory), each pass
-with its own seed, and the passes are averaged weighted by their sample counts. Pass ``k``
+A reference is rendered in passes of ``spp_per_pass`` samples, fewer where the image is so
+large that a pass would exceed ``MAX_LANES`` paths (bounded memory), each pass with its own
+seed, and the passes are averaged weighted by their sample counts. Pass ``k``
 of a reference with seed ``s`` uses Mitsuba seed ``s * 65536 + k``, so references with
 different ``seed`` never share a pass (``seed + k`` would make seed 0 and seed 1 share all
 but one pass, and their agreement would say nothing about noise).
@@ -77,6 +78,10 @@ def _check_int(name: str, v, lo: int) -> int:
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
         raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
     return int(v)
+
+
+#: paths traced by one pass at most (Mitsuba's wavefront keeps ~0.3 KB of state per path)
+MAX_LANES = 1 << 22
 
 
 def reference_settings(scene_path: str, *, max_depth: int = 2, spp: int = 256,
@@ -163,6 +168,8 @@ def render_reference(scene_path: str, *, max_depth: int = 2, spp: int = 256,
     scene = load_scene(settings["scene"], res=res, spp=spp_per_pass, params=params,
                        integrator={"type": "path", "max_depth": int(max_depth),
                                    "hide_emitters": bool(hide_emitters)})
+    size = scene.sensors()[0].film().crop_size()
+    spp_per_pass = max(1, min(spp_per_pass, MAX_LANES // max(int(size[0]) * int(size[1]), 1)))
     t0 = time.perf_counter()
     n_pass = math.ceil(spp / spp_per_pass)
     acc = None
