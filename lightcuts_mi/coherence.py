@@ -41,7 +41,10 @@
     raises the representative's total, which also coarsens them, except where a probe's
     extra visible light makes the representative refine a node it would otherwise have
     left alone as fully shadowed (a total of 0 refines everything anyway, so in practice
-    this is rare).
+    this is rare). The adjustments cost time too (a probe ray per occluded representative
+    entry, eight corner distances per bound); on the courtyard at 160x120 they cost more
+    than the over-cut they avoid (CPU seconds 1.60 with both, 1.43 without, 1.69 for
+    ``none``), which is why both can be switched off.
 """
 from __future__ import annotations
 
