@@ -1,11 +1,12 @@
 """What the spatial common-cut adjustments change: over-cut events and nodes, nodes, rays
-and time with each of adjust_visibility / adjust_geometry on and off (median of 3).
+and time (wall of the median run, median CPU seconds) with each of adjust_visibility / adjust_geometry on and off (median of 3).
 
     python benchmarks/bench_adjustments.py [--res 320x240] [--repeats 3]
 """
 from __future__ import annotations
 
 import argparse
+import statistics
 import os
 import sys
 
@@ -46,6 +47,7 @@ def main(argv=None):
             share = sp.get("over_cut_events", 0) / max(sp.get("clustered_points", 1), 1)
             print(f"  {m:8s} visibility={kw.get('adjust_visibility', '-')!s:5s} "
                   f"geometry={kw.get('adjust_geometry', '-')!s:5s} time={s['time_total_s']:.2f}s "
+                  f"cpu={statistics.median(r['time_cpu_s'] for r in runs[i]):.2f}s "
                   f"nodes={s['nodes_evaluated']} rays={s['shadow_rays']} "
                   f"over_cut_events={sp.get('over_cut_events', 0)} ({share:.1%} of clustered) "
                   f"over_cut_nodes={sp.get('over_cut_nodes', 0)} common_cut_s={sp.get('time_common_cuts_s', 0):.2f}")

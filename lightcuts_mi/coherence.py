@@ -42,9 +42,10 @@
     extra visible light makes the representative refine a node it would otherwise have
     left alone as fully shadowed (a total of 0 refines everything anyway, so in practice
     this is rare). The adjustments cost time too (a probe ray per occluded representative
-    entry, eight corner distances per bound); on the courtyard at 160x120 they cost more
-    than the over-cut they avoid (CPU seconds 1.60 with both, 1.43 without, 1.69 for
-    ``none``), which is why both can be switched off.
+    entry, eight corner distances per bound); on the courtyard they cost more than the
+    over-cut they avoid (``benchmarks/bench_adjustments.py``, median CPU seconds at
+    320x240: 4.64 with both, 4.35 with neither, 6.56 for ``none``; at 160x120: 1.38, 1.31,
+    1.72), which is why both can be switched off.
 """
 from __future__ import annotations
 
