@@ -1,4 +1,4 @@
-"""NumPy -> Dr.Jit arrays in Dr.Jit's own memory.
+"""NumPy <-> Dr.Jit arrays: host arrays into Dr.Jit's own memory, 3-vectors back to NumPy.
 
 Dr.Jit maps a NumPy buffer without copying it. A kernel that reads a buffer that is not
 64-byte aligned is generated with ``align 1`` loads, so the kernel's IR (and hash) depend
@@ -34,3 +34,8 @@ def vec3(T, a):
     """A 3-vector type ``T`` (``mi.Point3f``, ``mi.Color3f``...) from an (n, 3) array."""
     a = np.asarray(a, dtype=np.float32)
     return T(*(from_numpy(mi.Float, a[:, i]) for i in range(3)))
+
+
+def host3(v) -> np.ndarray:
+    """An (n, 3) float64 NumPy copy of a Dr.Jit 3-vector (positions, normals, colours)."""
+    return np.stack([np.asarray(v[i], np.float64).reshape(-1) for i in range(3)], axis=1)

@@ -57,7 +57,7 @@ import mitsuba as mi
 import numpy as np
 
 from .cutsearch import CutSearch, over_cut
-from .arrays import from_numpy, u32, vec3
+from .arrays import from_numpy, host3, u32, vec3
 from .shading import ShadingPoints
 
 MODES = ("none", "spatial")
@@ -122,10 +122,6 @@ class Grid:
         return int(np.prod(self.dims))
 
 
-def _host3(v) -> np.ndarray:
-    return np.stack([np.asarray(v[i], np.float64).reshape(-1) for i in range(3)], axis=1)
-
-
 def _octahedral_bucket(n: np.ndarray, res: int) -> np.ndarray:
     """Bucket of unit vectors on a res x res octahedral map of the sphere."""
     a = n / np.maximum(np.abs(n).sum(1, keepdims=True), 1e-12)
@@ -153,10 +149,12 @@ def material_ids(si) -> np.ndarray:
     return np.asarray(dr.reinterpret_array(mi.UInt32, si.bsdf()), np.int64)
 
 
-def cluster_keys(pts: ShadingPoints, grid: Grid, opts: SpatialOptions) -> np.ndarray:
-    """Sort key per point: (cell, material, normal bucket) packed in an int64 each."""
-    p = _host3(pts.si.p)
-    n = _host3(pts.si.sh_frame.n)
+def cluster_keys(pts: ShadingPoints, grid: Grid, opts: SpatialOptions,
+                 p: np.ndarray | None = None, n: np.ndarray | None = None) -> np.ndarray:
+    """Sort key per point: (cell, material, normal bucket) packed in an int64 each
+    (``p``, ``n``: the points' host positions and normals, if already copied)."""
+    p = host3(pts.si.p) if p is None else p
+    n = host3(pts.si.sh_frame.n) if n is None else n
     res = max(1, int(round(120.0 / opts.normal_cone_deg)))
     cell = grid.cell_index(p)
     return np.stack([cell, material_ids(pts.si), _octahedral_bucket(n, res)], axis=1)
@@ -164,9 +162,9 @@ def cluster_keys(pts: ShadingPoints, grid: Grid, opts: SpatialOptions) -> np.nda
 
 def cluster_points(pts: ShadingPoints, grid: Grid, opts: SpatialOptions) -> Clusters:
     """Group points by cell, material and normal; pick representatives (see module doc)."""
-    p = _host3(pts.si.p)
-    n = _host3(pts.si.sh_frame.n)
-    keys = cluster_keys(pts, grid, opts)
+    p = host3(pts.si.p)
+    n = host3(pts.si.sh_frame.n)
+    keys = cluster_keys(pts, grid, opts, p, n)
     # one int64 per point (cell, material rank, bucket): a 1-D unique is much faster
     _, mat = np.unique(keys[:, 1], return_inverse=True)
     packed = (keys[:, 0] * (int(mat.max(initial=0)) + 1) + mat.reshape(-1)) \

@@ -333,32 +333,32 @@ class CutSearch:
                 dr.eval(total, size, limited, nodes, rays, reused)
                 front = nxt
                 steps += 1
+            # the entries frozen in this round are merged into one part (each entry is
+            # copied once)
+            merged = {}
+            for k in frozen:
+                new = _concat_many(fresh[k])
+                fresh[k] = []
+                merged[k] = new is not None
+                if merged[k]:
+                    frozen[k].append(new)
             if not final_check:
-                for k in frozen:
-                    new = _concat_many(fresh[k])
-                    fresh[k] = []
-                    if new is not None:
-                        frozen[k].append(new)
                 break
-            # the stopping rule against the final totals: the entries frozen in this round
-            # are merged into one part (each entry is copied once) and checked; the parts of
-            # earlier rounds passed against the totals then, so only their points whose
-            # total has fallen since can fail. Failing entries go back to the frontier and
-            # are marked refined in place (err < 0).
+            # the stopping rule against the final totals: the new part is checked; the
+            # parts of earlier rounds passed against the totals then, so only their points
+            # whose total has fallen since can fail. Failing entries go back to the
+            # frontier and are marked refined in place (err < 0).
             tot = _mean(total)
             fell = tot < checked
             again = False
             for k in frozen:
-                new = _concat_many(fresh[k])
-                fresh[k] = []
-                if new is not None:
-                    frozen[k].append(new)
                 back = []
+                last = len(frozen[k]) - 1
                 for i, e in enumerate(frozen[k]):
                     viol = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
                         ~dr.gather(mi.Bool, limited, e.point) & \
                         (dr.gather(mi.UInt32, size, e.point) < max_cut)
-                    if new is None or i < len(frozen[k]) - 1:
+                    if not (merged[k] and i == last):
                         viol &= dr.gather(mi.Bool, fell, e.point)
                     vidx = dr.compress(viol)
                     if dr.width(vidx):

@@ -92,8 +92,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import from_numpy, u32, vec3
-from .cutsearch import CutResult, CutSearch, _mean
+from .arrays import from_numpy, host3, u32, vec3
+from .cutsearch import CutResult, CutSearch, _add3, _mean
 from .shading import ShadingPoints
 from .vpls import geometry
 
@@ -129,16 +129,8 @@ class ImageCoherenceOptions:
         return out
 
 
-def _host3(v) -> np.ndarray:
-    return np.stack([np.asarray(v[i], np.float64).reshape(-1) for i in range(3)], axis=1)
-
-
 def _gather(v, idx):
     return dr.gather(type(v), v, idx)
-
-
-def _u32(a) -> "mi.UInt32":
-    return u32(a)
 
 
 @dataclass
@@ -189,13 +181,13 @@ class _ImageCoherence:
         n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
         for a in range(0, pixels.size, self.batch_points):
             px = pixels[a:a + self.batch_points]
-            cp = pts.take(_u32(pix2pt[px]))
+            cp = pts.take(u32(pix2pt[px]))
             res = s.search(cp, keep_cuts=True)
             base = self.n_corners
             self._pix2corner[px] = base + np.arange(px.size)
             self.n_corners += px.size
             self._c_pixel.append(px)
-            self._c_res.append((_host3(res.radiance), np.asarray(res.cut_size, np.int64),
+            self._c_res.append((host3(res.radiance), np.asarray(res.cut_size, np.int64),
                                 np.asarray(res.rays, np.int64), np.asarray(res.nodes, np.int64)))
             for k, e in res.cuts.items():
                 tree = s.trees[k]
@@ -204,7 +196,7 @@ class _ImageCoherence:
                 _, _, G = geometry(tree.lights, j, x)
                 gvi = e.est  # M G V I of the cut node at the corner
                 self._c_cut[k].append((np.asarray(e.point, np.int64) + base,
-                                       np.asarray(e.node, np.int64), _host3(gvi),
+                                       np.asarray(e.node, np.int64), host3(gvi),
                                        np.asarray(e.vis, bool),
                                        np.asarray(dr.select(e.vis, G, 0.0), np.float64)))
         self.stats["corner_samples"] += int(pixels.size)
@@ -299,7 +291,7 @@ class _ImageCoherence:
         self._prepare(leaves)
         dr.sync_thread()
         self.stats["time_corners_s"] += time.perf_counter() - t0
-        return pts.take(_u32(o))
+        return pts.take(u32(o))
 
     def _append_roles(self, role, extra):
         n = role.size
@@ -337,7 +329,7 @@ class _ImageCoherence:
                "bound": dr.zeros(mi.Float, P)}
 
         def put(idx: np.ndarray, res):
-            i = _u32(idx)
+            i = u32(idx)
             for f in out:
                 dr.scatter(out[f], getattr(res, f), i)
 
@@ -346,18 +338,18 @@ class _ImageCoherence:
             cr = self._corner_results()
             c = corner[ci]
             put(ci, CutResult(mi.Color3f(*(from_numpy(mi.Float, cr[0][c, i]) for i in range(3))),
-                              dr.zeros(mi.Float, ci.size), _u32(cr[1][c]), _u32(cr[2][c]),
-                              _u32(cr[3][c])))
+                              dr.zeros(mi.Float, ci.size), u32(cr[1][c]), u32(cr[2][c]),
+                              u32(cr[3][c])))
         fi = np.flatnonzero(role == _ROLE_FALLBACK)
         if fi.size:
             r0 = s.counters["shadow_rays"]
-            put(fi, s.search(pts.take(_u32(fi))))
+            put(fi, s.search(pts.take(u32(fi))))
             st["fallback_points"] += int(fi.size)
             st["fallback_rays"] += s.counters["shadow_rays"] - r0
         ii = np.flatnonzero(role == _ROLE_INTERIOR)
         if ii.size:
             r0 = s.counters["shadow_rays"]
-            put(ii, self._shade_interior(pts.take(_u32(ii)), leaf[ii], pix[ii]))
+            put(ii, self._shade_interior(pts.take(u32(ii)), leaf[ii], pix[ii]))
             st["interior_points"] += int(ii.size)
             st["interior_rays"] += s.counters["shadow_rays"] - r0
         dr.eval(out)
@@ -486,7 +478,7 @@ class CutSharingCoherence(_ImageCoherence):
             idx = np.repeat(off[leaf], c) + (np.arange(int(c.sum())) - seg)
             node = np.where(np.repeat(none, c), tree.root,
                             nodes[np.minimum(idx, max(nodes.size - 1, 0))] if nodes.size else tree.root)
-            start[kind] = (_u32(np.repeat(np.arange(leaf.size), c)), _u32(node))
+            start[kind] = (u32(np.repeat(np.arange(leaf.size), c)), u32(node))
             st["shared_cut_nodes"] += int(c[~none].sum())
             st["nodes_saved"] += int(np.maximum(c[~none] - 1, 0).sum())
             st["roots_points"] += int(none.sum())
@@ -541,8 +533,8 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     root = np.searchsorted(keys, np.arange(n_corners) * M + host.root)
     root = np.minimum(root, max(R - 1, 0))
     return _Records(vec3(mi.Color3f, acc), from_numpy(mi.Float, gvr),
-                    _u32(nv), _u32(ncut),
-                    from_numpy(mi.Bool, is_cut), _u32(left), _u32(right), _u32(root), _u32(c), _u32(n))
+                    u32(nv), u32(ncut),
+                    from_numpy(mi.Bool, is_cut), u32(left), u32(right), u32(root), u32(c), u32(n))
 
 
 def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
@@ -592,7 +584,7 @@ class ReconstructionCoherence(_ImageCoherence):
     def _context(self, pts, pix2pt):
         return {"pts": pts, "pix2pt": pix2pt, "mat": np.asarray(
             dr.reinterpret_array(mi.UInt32, pts.si.bsdf()), np.int64),
-            "n": _host3(pts.si.sh_frame.n)}
+            "n": host3(pts.si.sh_frame.n)}
 
     def _block_test(self, level, corners, ctx):
         pt = ctx["pix2pt"][corners]                      # (B, 4)
@@ -611,7 +603,7 @@ class ReconstructionCoherence(_ImageCoherence):
     def _prepare(self, leaves: _Leaves) -> None:
         self._records = {}
         px = np.concatenate(self._c_pixel) if self._c_pixel else np.zeros(0, np.int64)
-        self._corner_pts = self._pts0.take(_u32(self._pix2pt[px])) if px.size else None
+        self._corner_pts = self._pts0.take(u32(self._pix2pt[px])) if px.size else None
         for kind, tree in self.search.trees.items():
             rec = _build_records(tree.host, *self._corner_cuts(kind), self.n_corners)
             # the corners' own material terms toward each record's representative, once per
@@ -638,7 +630,7 @@ class ReconstructionCoherence(_ImageCoherence):
         w = np.stack([(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v], 1)
         cid = self._block_cid[leaf]
         wts = [from_numpy(mi.Float, w[:, c]) for c in range(4)]
-        cids = [_u32(cid[:, c]) for c in range(4)]
+        cids = [u32(cid[:, c]) for c in range(4)]
         pdata = s.point_data(pts)
         eps = dr.opaque(mi.Float, s.error_threshold)
         max_cut = dr.opaque(mi.UInt32, s.max_cut_size)
@@ -812,8 +804,3 @@ class ReconstructionCoherence(_ImageCoherence):
         s._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
         st["limited_points"] += int(dr.count(limited)[0])
         return CutResult(radiance, bound, size, rays, nodes)
-
-
-def _add3(target: "mi.Color3f", value: "mi.Color3f", index) -> None:
-    for c in range(3):
-        dr.scatter_reduce(dr.ReduceOp.Add, target[c], value[c], index)
