@@ -39,3 +39,19 @@ def vec3(T, a):
 def host3(v) -> np.ndarray:
     """An (n, 3) float64 NumPy copy of a Dr.Jit 3-vector (positions, normals, colours)."""
     return np.stack([np.asarray(v[i], np.float64).reshape(-1) for i in range(3)], axis=1)
+
+
+def concat(parts: list):
+    """``dr.concat`` with opaque offsets. ``dr.concat`` writes each part at a literal
+    offset, so the kernel (with any gather fused into it) changes with the parts' sizes and
+    is recompiled for nearly every call; here one kernel per type serves all sizes."""
+    parts = [p for p in parts if dr.width(p)]
+    if len(parts) == 1:
+        return parts[0]
+    out = dr.empty(type(parts[0]), sum(dr.width(p) for p in parts))
+    off = 0
+    for p in parts:
+        n = dr.width(p)
+        dr.scatter(out, p, dr.arange(mi.UInt32, n) + dr.opaque(mi.UInt32, off))
+        off += n
+    return out

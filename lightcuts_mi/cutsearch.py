@@ -29,7 +29,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import from_numpy, u32, vec3
+from .arrays import concat, from_numpy, u32, vec3
 from .bounds import dist2_to_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import ShadingPoints, light_terms
@@ -190,13 +190,14 @@ class CutSearch:
         if n_new > self.MAX_LANES:  # bound the transient memory of one evaluation
             parts, traced = [], []
             for a in range(0, n_new, self.MAX_LANES):
-                idx = dr.arange(mi.UInt32, a, min(n_new, a + self.MAX_LANES))
+                # (the offset is opaque: a literal would make a new kernel per value)
+                idx = dr.arange(mi.UInt32, min(n_new - a, self.MAX_LANES)) + dr.opaque(mi.UInt32, a)
                 g = lambda v: None if v is None else dr.gather(type(v), v, idx)  # noqa: E731
                 e, t = self.evaluate(tree, pts, pdata, g(point), g(node), g(mgv_in), g(reuse),
                                      g(vis_in), probe, cell)
                 parts.append(e)
                 traced.append(t)
-            return _concat_many(parts), dr.concat(traced)
+            return _concat_many(parts), concat(traced)
         need = mi.Bool(True) if reuse is None else ~reuse
         j = dr.gather(mi.UInt32, tree.rep, node)
         mg, ray, act = light_terms(pts, point, tree.lights, j, need)
@@ -248,15 +249,16 @@ class CutSearch:
         P = pts.count
         pdata = self.point_data(pts)
         start = start if start is not None else self.start_entries(P)
-        rays = dr.zeros(mi.UInt32, P)
-        reused = dr.zeros(mi.UInt32, P)
-        nodes = dr.zeros(mi.UInt32, P)
-        total = dr.zeros(mi.Color3f, P)   # running sum of the current cut's estimates
-        size = dr.zeros(mi.UInt32, P)
-        limited = dr.zeros(mi.Bool, P)
+        Pw = accumulator_width(P)
+        rays = dr.zeros(mi.UInt32, Pw)
+        reused = dr.zeros(mi.UInt32, Pw)
+        nodes = dr.zeros(mi.UInt32, Pw)
+        total = dr.zeros(mi.Color3f, Pw)   # running sum of the current cut's estimates
+        size = dr.zeros(mi.UInt32, Pw)
+        limited = dr.zeros(mi.Bool, Pw)
         frozen = {k: [] for k in start}   # parts checked at the end of a round
         fresh = {k: [] for k in start}    # parts frozen in the current round
-        checked = dr.full(mi.Float, dr.inf, P)  # totals at the last check
+        checked = dr.full(mi.Float, dr.inf, Pw)  # totals at the last check
         front = {}
         for kind, (pidx, node) in start.items():
             e, traced = self.evaluate(self.trees[kind], pts, pdata, pidx, node,
@@ -272,7 +274,7 @@ class CutSearch:
         while True:
             while any(e.count for e in front.values()):
                 tot = _mean(total)
-                cand, max_err, n_cand = {}, dr.zeros(mi.Float, P), dr.zeros(mi.UInt32, P)
+                cand, max_err, n_cand = {}, dr.zeros(mi.Float, Pw), dr.zeros(mi.UInt32, Pw)
                 for k, e in front.items():
                     c = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
                         ~dr.gather(mi.Bool, limited, e.point)
@@ -283,16 +285,16 @@ class CutSearch:
                 fits = n_cand <= budget
                 # Over budget: refine the candidates of the largest bound classes that fit,
                 # class = floor(log2(max_err / err)) (a histogram of 32 classes per point).
-                chosen = dr.full(mi.Int32, 31, P)  # all classes (points that fit)
+                chosen = dr.full(mi.Int32, 31, Pw)  # all classes (points that fit)
                 if not dr.all(fits):
-                    hist = dr.zeros(mi.UInt32, P * NCLASS)
+                    hist = dr.zeros(mi.UInt32, Pw * NCLASS)
                     for k, e in front.items():
                         cls = _bound_class(e.err, dr.gather(mi.Float, max_err, e.point))
                         over = cand[k] & ~dr.gather(mi.Bool, fits, e.point)
                         dr.scatter_reduce(dr.ReduceOp.Add, hist, 1, e.point * NCLASS + cls, over)
-                    acc = dr.zeros(mi.UInt32, P)
+                    acc = dr.zeros(mi.UInt32, Pw)
                     chosen = dr.select(fits, 31, -1)
-                    base = dr.arange(mi.UInt32, P) * NCLASS
+                    base = dr.arange(mi.UInt32, Pw) * NCLASS
                     for c in range(NCLASS):
                         acc += dr.gather(mi.UInt32, hist, base + c)
                         chosen = dr.select(~fits & (acc > 0) & (acc <= budget), c, chosen)
@@ -314,6 +316,9 @@ class CutSearch:
                     # (gathers fused into the evaluation kernel, no copies)
                     n = dr.width(ridx)
                     lane = dr.arange(mi.UInt32, 2 * n)
+                    # n is opaque: as a literal it would change the kernel's hash, and the
+                    # (fused) evaluation kernel would be recompiled for every new count
+                    n = dr.opaque(mi.UInt32, n)
                     pi = dr.select(lane < n, lane, lane - n)
                     pnode = dr.gather(mi.UInt32, par.node, pi)
                     child = dr.select(lane < n, dr.gather(mi.UInt32, tree.left, pnode),
@@ -374,7 +379,7 @@ class CutSearch:
         self._counters["steps"] += steps
         self._counters["shadow_rays"] += int(dr.sum(rays)[0]) if P else 0
         self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0]) if P else 0
-        bound = dr.zeros(mi.Float, P)
+        bound = dr.zeros(mi.Float, Pw)
         cuts = {}
         for k, parts in frozen.items():
             for e in parts:
@@ -382,9 +387,21 @@ class CutSearch:
             if keep_cuts and parts:
                 live = _concat_many(parts)
                 cuts[k] = live.take(dr.compress(live.err >= 0))
-        radiance = mi.Color3f(total)
+        first = dr.arange(mi.UInt32, P)
+        radiance, bound, size, rays, nodes = (dr.gather(type(a), a, first)
+                                              for a in (total, bound, size, rays, nodes))
         dr.eval(radiance, bound, size, rays, nodes)
         return CutResult(radiance, bound, size, rays, nodes, cuts, steps)
+
+
+def accumulator_width(n: int) -> int:
+    """Width of per-point accumulators for n points: the next power of two.
+
+    Dr.Jit's LLVM ``scatter_reduce`` (expanded per thread) bakes the target's width into
+    the kernel, so accumulators as wide as the batch would give every batch size (the
+    number of clusters, the last batch) its own kernels, recompiled in every render;
+    padded widths leave a handful of kernels that the cache keeps."""
+    return 1 << max(int(n) - 1, 0).bit_length()
 
 
 def _add3(target: "mi.Color3f", value: "mi.Color3f", index) -> None:
@@ -399,9 +416,8 @@ def _concat_many(parts: list):
         return None
     if len(parts) == 1:
         return parts[0]
-    cat = lambda f: dr.concat([getattr(p, f) for p in parts])  # noqa: E731
-    cat3 = lambda f: mi.Color3f(*(dr.concat([getattr(p, f)[i] for p in parts]) for i in range(3)))  # noqa: E731
-    out = Entries(cat("point"), cat("node"), cat3("mgv"), cat3("est"), cat("err"), cat("vis"))
+    cat = lambda f: concat([getattr(p, f) for p in parts])  # noqa: E731
+    out = Entries(cat("point"), cat("node"), cat("mgv"), cat("est"), cat("err"), cat("vis"))
     dr.eval(out.point, out.node, out.mgv, out.est, out.err, out.vis)
     return out
 
@@ -411,7 +427,7 @@ def over_cut(search: "CutSearch", pts: ShadingPoints, start: dict, total: "mi.Fl
     nodes whose parent's bound at the point is already within the threshold of the
     point's final ``total`` (mean RGB). Returns a UInt32 count per point."""
     pdata = search.point_data(pts)
-    count = dr.zeros(mi.UInt32, pts.count)
+    count = dr.zeros(mi.UInt32, accumulator_width(pts.count))
     eps = dr.opaque(mi.Float, search.error_threshold)
     for kind, (point, node) in start.items():
         tree = search.trees[kind]
@@ -420,6 +436,7 @@ def over_cut(search: "CutSearch", pts: ShadingPoints, start: dict, total: "mi.Fl
         err = search.bound(tree, pdata, point, parent)
         over = has_parent & (err <= eps * dr.gather(mi.Float, total, point))
         dr.scatter_reduce(dr.ReduceOp.Add, count, 1, point, over)
+    count = dr.gather(mi.UInt32, count, dr.arange(mi.UInt32, pts.count))
     dr.eval(count)
     return count
 

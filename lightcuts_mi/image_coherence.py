@@ -92,8 +92,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import from_numpy, host3, u32, vec3
-from .cutsearch import CutResult, CutSearch, _add3, _mean
+from .arrays import concat, from_numpy, host3, u32, vec3
+from .cutsearch import CutResult, CutSearch, _add3, _mean, accumulator_width
 from .shading import ShadingPoints
 from .vpls import geometry
 
@@ -557,12 +557,7 @@ def _concat(parts: list) -> dict | None:
         return None
     if len(parts) == 1:
         return parts[0]
-    out = {}
-    for k, v in parts[0].items():
-        if isinstance(v, mi.Color3f):
-            out[k] = mi.Color3f(*(dr.concat([p[k][i] for p in parts]) for i in range(3)))
-        else:
-            out[k] = dr.concat([p[k] for p in parts])
+    out = {k: concat([p[k] for p in parts]) for k in parts[0]}
     dr.eval(out)
     return out
 
@@ -634,13 +629,14 @@ class ReconstructionCoherence(_ImageCoherence):
         pdata = s.point_data(pts)
         eps = dr.opaque(mi.Float, s.error_threshold)
         max_cut = dr.opaque(mi.UInt32, s.max_cut_size)
-        total = dr.zeros(mi.Color3f, P)
-        size = dr.zeros(mi.UInt32, P)
-        rays = dr.zeros(mi.UInt32, P)
-        nodes = dr.zeros(mi.UInt32, P)
-        limited = dr.zeros(mi.Bool, P)
-        refined = dr.zeros(mi.UInt32, P)   # cut size = size - refined
-        reused = dr.zeros(mi.UInt32, P)
+        Pw = accumulator_width(P)   # per-point accumulators (see there)
+        total = dr.zeros(mi.Color3f, Pw)
+        size = dr.zeros(mi.UInt32, Pw)
+        rays = dr.zeros(mi.UInt32, Pw)
+        nodes = dr.zeros(mi.UInt32, Pw)
+        limited = dr.zeros(mi.Bool, Pw)
+        refined = dr.zeros(mi.UInt32, Pw)   # cut size = size - refined
+        reused = dr.zeros(mi.UInt32, Pw)
         saved = mi.UInt32(0)
         counts = {"interpolated_nodes": mi.UInt32(0), "dropped_nodes": mi.UInt32(0),
                   "evaluated_nodes": mi.UInt32(0), "below_nodes": mi.UInt32(0)}
@@ -739,7 +735,7 @@ class ReconstructionCoherence(_ImageCoherence):
             nonlocal limited
             tot = _mean(total)
             cand = {}
-            n_cand = dr.zeros(mi.UInt32, P)
+            n_cand = dr.zeros(mi.UInt32, Pw)
             for k, e in evald.items():
                 c = (e["err"] > eps * dr.gather(mi.Float, tot, e["point"])) & \
                     ~dr.gather(mi.Bool, limited, e["point"])
@@ -788,13 +784,14 @@ class ReconstructionCoherence(_ImageCoherence):
             if not again:
                 break
             front = {k: v for k, v in refine(again).items() if v is not None}
-        bound = dr.zeros(mi.Float, P)
+        bound = dr.zeros(mi.Float, Pw)
         for k, parts in frozen.items():
             if parts:
                 dr.scatter_reduce(dr.ReduceOp.Add, bound, parts[0]["err"], parts[0]["point"],
                                   parts[0]["err"] >= 0)
-        radiance = mi.Color3f(total)
-        size = size - refined
+        first = dr.arange(mi.UInt32, P)
+        radiance, bound, size, rays, nodes = (dr.gather(type(a), a, first)
+                                              for a in (total, bound, size - refined, rays, nodes))
         dr.eval(radiance, bound, size, rays, nodes)
         for k, v in counts.items():
             st[k] += int(v[0])

@@ -41,13 +41,19 @@ class ShadingPoints:
         return dr.width(self.pixel)
 
     def take(self, idx: "mi.UInt32") -> "ShadingPoints":
-        return ShadingPoints(dr.gather(mi.SurfaceInteraction3f, self.si, idx),
-                             dr.gather(mi.Color3f, self.weight, idx),
-                             dr.gather(mi.UInt32, self.pixel, idx),
-                             dr.gather(mi.BSDFPtr, self.bsdf, idx))
+        """The points ``idx``, evaluated: every kernel of a search reads them, and an
+        unevaluated gather would be recomputed (and hashed) in each."""
+        out = ShadingPoints(dr.gather(mi.SurfaceInteraction3f, self.si, idx),
+                            dr.gather(mi.Color3f, self.weight, idx),
+                            dr.gather(mi.UInt32, self.pixel, idx),
+                            dr.gather(mi.BSDFPtr, self.bsdf, idx))
+        dr.eval(out.si, out.weight, out.pixel, out.bsdf)
+        return out
 
     def slice(self, start: int, stop: int) -> "ShadingPoints":
-        return self.take(dr.arange(mi.UInt32, start, min(stop, self.count)))
+        # an opaque offset: a literal one would give every batch its own kernels
+        stop = min(stop, self.count)
+        return self.take(dr.arange(mi.UInt32, max(stop - start, 0)) + dr.opaque(mi.UInt32, start))
 
 
 @dataclass

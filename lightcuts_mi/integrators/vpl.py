@@ -88,7 +88,7 @@ class VPLIntegrator(ManyLightIntegrator):
                 c = min(chunk, n_l - j0)
                 k = dr.arange(mi.UInt32, n_pts * c)
                 pidx = k // c
-                j = j0 + k % c
+                j = dr.opaque(mi.UInt32, j0) + k % c  # opaque: one kernel for all chunks
                 mg, ray, active = light_terms(pts, pidx, lights, j)
                 visible = active & ~scene.ray_test(ray, active)
                 I = dr.gather(mi.Color3f, lights.intensity, j)
