@@ -45,9 +45,10 @@ def concat(parts: list):
     """``dr.concat`` with opaque offsets. ``dr.concat`` writes each part at a literal
     offset, so the kernel (with any gather fused into it) changes with the parts' sizes and
     is recompiled for nearly every call; here one kernel per type serves all sizes."""
-    parts = [p for p in parts if dr.width(p)]
-    if len(parts) == 1:
-        return parts[0]
+    full = [p for p in parts if dr.width(p)]
+    if len(full) <= 1:
+        return full[0] if full else parts[0]
+    parts = full
     out = dr.empty(type(parts[0]), sum(dr.width(p) for p in parts))
     off = 0
     for p in parts:

@@ -22,8 +22,9 @@
     3. **Common cuts.** The representatives' cuts are searched from the roots (one
        wavefront for all the clusters of the frame, without the final re-check of frozen
        entries against the final totals: that would only refine the common cut further,
-       and the members apply the full stopping rule themselves), with the adjustments
-       that keep them above the members' cuts:
+       and the members apply the full stopping rule themselves), optionally with the
+       sketch's adjustments that keep them above the members' cuts (both off by default,
+       see below):
        *geometry-based* (``adjust_geometry``): G_up is the smallest over the cell's 8
        corners; *visibility-based* (``adjust_visibility``): a light that the cluster member
        farthest from the representative sees, but the representative does not, counts as
@@ -42,10 +43,15 @@
     extra visible light makes the representative refine a node it would otherwise have
     left alone as fully shadowed (a total of 0 refines everything anyway, so in practice
     this is rare). The adjustments cost time too (a probe ray per occluded representative
-    entry, eight corner distances per bound); on the courtyard they cost more than the
-    over-cut they avoid (``benchmarks/bench_adjustments.py``, median CPU seconds at
-    320x240: 4.64 with both, 4.35 with neither, 6.56 for ``none``; at 160x120: 1.38, 1.31,
-    1.72), which is why both can be switched off.
+    entry, eight corner distances per bound), and coarser common cuts mean more refinement
+    below them. They lower the over-cut, as the sketch says, but not the time:
+    ``benchmarks/bench_adjustments.py`` on the Room (35,043 VPLs; median of 3, CPU
+    seconds), 320x240: ``none`` 7.01, neither 6.34, visibility 6.37, geometry 6.65, both
+    6.60 (over-cut nodes 1.32M, 0.85M, 0.72M, 0.36M; nodes 19.6M, 19.6M, 22.8M, 22.9M);
+    160x120: 1.78, 1.80, 1.90, 1.85, 1.91. On the courtyard likewise (320x240: 6.56,
+    4.35, 4.46, 4.47, 4.64). Both are therefore off by default; the accuracy against the
+    brute-force sum is that of ``none`` without them (Room 160x120: mean relative error
+    1.87% vs 1.89%) and slightly worse with both (2.09%).
 """
 from __future__ import annotations
 
@@ -57,7 +63,7 @@ import mitsuba as mi
 import numpy as np
 
 from .cutsearch import CutSearch, over_cut
-from .arrays import from_numpy, host3, u32, vec3
+from .arrays import concat, from_numpy, host3, u32, vec3
 from .shading import ShadingPoints
 
 MODES = ("none", "spatial")
@@ -68,8 +74,8 @@ class SpatialOptions:
     grid_k: int = 0               #: 0: derived from the covered pixels
     grid_density: float = 8.0     #: pixels per cell edge in the default k
     normal_cone_deg: float = 30.0
-    adjust_visibility: bool = True
-    adjust_geometry: bool = True
+    adjust_visibility: bool = False  #: measured slower on every scene tried (module doc)
+    adjust_geometry: bool = False
     common_cut_relax: float = 1.0  #: threshold multiplier of the common-cut search
 
     def validate(self) -> None:
@@ -273,7 +279,8 @@ class SpatialCoherence:
             rp, nd = np.concatenate(rp), np.concatenate(nd)
             o2 = np.argsort(rp, kind="stable")
             cnt = np.bincount(rp, minlength=multi.size)
-            self._cuts[k] = (np.concatenate([[0], np.cumsum(cnt)]), nd[o2])
+            # CSR: offsets on the host (per cluster), the nodes on the device
+            self._cuts[k] = (np.concatenate([[0], np.cumsum(cnt)]), u32(nd[o2]))
         st["rep_nodes"] += s.counters["nodes_evaluated"] - n0
         st["rep_rays"] += s.counters["shadow_rays"] - r0
         dr.sync_thread()
@@ -289,19 +296,26 @@ class SpatialCoherence:
         singles = np.flatnonzero(local < 0)
         start = {}
         for kind, tree in s.trees.items():
-            off, nodes = self._cuts.get(kind, (np.zeros(1, np.int64), np.zeros(0, np.int64)))
-            lm = local[members]
-            c = off[lm + 1] - off[lm] if members.size else np.zeros(0, np.int64)
-            # entry e of member m: node nodes[off[m] + e - first entry of m] (32-bit indices)
+            off, nodes = self._cuts.get(kind, (np.zeros(1, np.int64), None))
+            m = members[off[local[members] + 1] > off[local[members]]] if members.size else members
+            lm = local[m]
+            c = off[lm + 1] - off[lm]
             n = int(c.sum())
-            shift = np.repeat((off[lm] - (np.cumsum(c) - c)).astype(np.int32), c)
-            node = np.empty(n + singles.size, np.uint32)
-            node[:n] = nodes[np.arange(n, dtype=np.int32) + shift]
-            node[n:] = tree.root
-            point = np.empty(n + singles.size, np.uint32)
-            point[:n] = np.repeat(members.astype(np.uint32), c)
-            point[n:] = singles
-            start[kind] = (u32(point), u32(node))
+            point, node = [u32(singles)], [dr.full(mi.UInt32, tree.root, singles.size)]
+            if n:
+                # entry e of the k-th member (on the device: a batch has millions of
+                # entries): rank k from a running count of the members' first entries,
+                # node nodes[off[cluster] + e - first entry of the member]
+                first = np.cumsum(c) - c
+                mark = dr.zeros(mi.UInt32, n)
+                dr.scatter(mark, 1, u32(first[1:]))
+                rank = dr.cumsum(mark)
+                e = dr.arange(mi.UInt32, n)
+                at = dr.gather(mi.UInt32, u32(off[lm]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
+                point.insert(0, dr.gather(mi.UInt32, u32(m), rank))
+                node.insert(0, dr.gather(mi.UInt32, nodes, at))
+            start[kind] = (concat(point), concat(node))
+            dr.eval(start[kind])
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
             self.stats["nodes_saved"] += int(np.maximum(c - 1, 0).sum())
         return start, local >= 0

@@ -35,12 +35,12 @@ share work (:mod:`lightcuts_mi.coherence`).
      - spatial: largest angle between a member's normal and its representative's
    * - adjust_visibility
      - bool
-     - true
+     - false
      - spatial: a light seen by the cluster's farthest member counts as visible for the
        representative's common cut
    * - adjust_geometry
      - bool
-     - true
+     - false
      - spatial: the common cut's G_up distance term from the cell's farthest corner
    * - common_cut_relax
      - float
