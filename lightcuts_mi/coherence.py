@@ -19,20 +19,27 @@
        more than ``normal_cone_deg`` from the representative's founds a cluster of its own
        (the sketch's join test). Points are sorted by cluster before batching, so a cluster
        is split only at batch boundaries.
-    3. **Common cuts.** The representatives' cuts are searched from the roots (one
-       wavefront for all the clusters of the frame, without the final re-check of frozen
-       entries against the final totals: that would only refine the common cut further,
-       and the members apply the full stopping rule themselves), optionally with the
-       sketch's adjustments that keep them above the members' cuts (both off by default,
-       see below):
+    3. **Common cuts.** The representatives' cuts are searched from the roots, in one
+       wavefront for all the clusters of the frame together with the singletons (points
+       alone in their cluster, which search from the roots anyway: in the members' batches
+       they would make every batch as many wavefront steps deep as a root search). Without
+       adjustments (the default) a representative's cut is its own lightcut, and its
+       result is final. With the sketch's adjustments, which keep the common cut above the
+       members' cuts, the representative's search only yields the common cut (no final
+       re-check of its frozen entries: the members apply the full stopping rule):
        *geometry-based* (``adjust_geometry``): G_up is the smallest over the cell's 8
        corners; *visibility-based* (``adjust_visibility``): a light that the cluster member
        farthest from the representative sees, but the representative does not, counts as
-       visible in the representative's totals. The adjusted cut serves only as the
-       cluster's *common cut*.
-    4. **Members** (the representative included) start their own search from the common
-       cut of their cluster and refine with their own bounds (a second wavefront), so every
-       point keeps the lightcut error guarantee. Singletons search from the roots.
+       visible in the representative's totals (likewise ``common_cut_relax`` > 1).
+    4. **Members** (with adjustments, the representative too) start their own search from
+       the common cut of their cluster and refine with their own bounds (a second
+       wavefront, over batches that hold members only), so every point keeps the lightcut
+       error guarantee.
+
+    Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
+    points; nodes and rays of the representatives' searches (``rep_*``), the singletons'
+    (``singleton_*``) and the members' (``member_*``); ``nodes_saved`` (nodes a search from
+    the roots would have evaluated above the common cuts); over-cut events and nodes.
 
     ``over cut`` events: points whose start cut contains a node that their own search from
     the roots would not have reached (its parent is already within the threshold there);
@@ -62,7 +69,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .cutsearch import CutSearch, over_cut
+from .cutsearch import CutResult, CutSearch, over_cut
 from .arrays import concat, from_numpy, host3, u32, vec3
 from .shading import ShadingPoints
 
@@ -216,9 +223,10 @@ class SpatialCoherence:
     """Shading with grid-clustered common cuts (see the module docstring).
 
     :meth:`order` clusters all shading points of a camera pass at once, sorts them by
-    cluster and searches every representative's common cut in one wavefront (in batches
-    of at most ``batch_points`` representatives); :meth:`shade` then runs the members'
-    searches for consecutive batches of the sorted points.
+    cluster and searches the representatives' and the singletons' cuts from the roots in
+    one wavefront (in batches of at most ``batch_points``); :meth:`shade` then runs the
+    members' searches for consecutive batches of the sorted points and copies the results
+    found in :meth:`order` for the others.
     """
 
     OVER_CUT_STRIDE = 16
@@ -236,11 +244,22 @@ class SpatialCoherence:
         self.stats = {"grid_k": self.k, "grid_dims": [int(d) for d in self.grid.dims],
                       "clusters": 0, "singletons": 0, "clustered_points": 0,
                       "rep_nodes": 0, "rep_rays": 0, "member_nodes": 0, "member_rays": 0,
+                      "singleton_nodes": 0, "singleton_rays": 0,
                       "nodes_saved": 0, "over_cut_events": 0, "over_cut_nodes": 0,
                       "over_cut_sampled_points": 0, "time_common_cuts_s": 0.0}
 
+    @property
+    def exact_common_cuts(self) -> bool:
+        """Whether a representative's common cut is its own lightcut (no adjustment): its
+        search from the roots is then its final result, and it is not searched again."""
+        o = self.opts
+        return not (o.adjust_visibility or o.adjust_geometry) and o.common_cut_relax == 1.0
+
     def order(self, pts: ShadingPoints) -> ShadingPoints:
-        """Cluster ``pts``, sort them by cluster and search the common cuts."""
+        """Cluster ``pts``, sort them by cluster and run the searches from the roots: the
+        representatives' (their cuts become the common cuts) and the singletons', in one
+        wavefront (each batch of :meth:`shade` then holds only members, whose searches
+        start low in the trees and end in fewer steps)."""
         s, st = self.search, self.stats
         dr.sync_thread()
         t0 = time.perf_counter()
@@ -249,30 +268,53 @@ class SpatialCoherence:
         sorted_pts = pts.take(u32(o))
         self._cluster = cl.cluster[o]            # cluster per sorted point
         self._cursor = 0
+        pos = np.empty(o.size, np.int64)
+        pos[o] = np.arange(o.size)               # sorted position of each point
         multi = np.flatnonzero(cl.size >= 2)
+        singles = cl.rep[cl.size < 2]            # the points of the one-point clusters
         st["clusters"] += int(multi.size)
-        st["singletons"] += int(cl.size.size - multi.size)
+        st["singletons"] += int(singles.size)
         st["clustered_points"] += int(cl.size[multi].sum())
-        # common cuts of the multi-point clusters, as CSR arrays per kind
         self._local = np.full(cl.size.size, -1, np.int64)
         self._local[multi] = np.arange(multi.size)
-        self._cuts = {}
+        self._cuts = {}                          # kind -> common cuts as CSR arrays
+        # results of the points searched here (singletons; representatives if exact)
+        n = pts.count
+        self._done = np.zeros(n, bool)
+        self._result = {"radiance": dr.zeros(mi.Color3f, n), "bound": dr.zeros(mi.Float, n),
+                        "cut_size": dr.zeros(mi.UInt32, n), "rays": dr.zeros(mi.UInt32, n),
+                        "nodes": dr.zeros(mi.UInt32, n)}
         n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
         parts = {k: ([], []) for k in s.trees}
-        for a in range(0, multi.size, self.batch_points):
-            m = multi[a:a + self.batch_points]
-            reps = pts.take(u32(cl.rep[m]))
-            probe = pts.take(u32(cl.far[m])) \
-                if self.opts.adjust_visibility else None
-            cell = None
-            if self.opts.adjust_geometry:
-                lo, hi = self.grid.cell_bounds(cl.cell[m])
-                cell = (vec3(mi.Point3f, lo), vec3(mi.Point3f, hi))
-            common = s.search(reps, keep_cuts=True, probe=probe, cell=cell,
-                              threshold_scale=self.opts.common_cut_relax, final_check=False)
-            for k, e in common.cuts.items():
-                parts[k][0].append(np.asarray(e.point, np.int64) + a)
-                parts[k][1].append(np.asarray(e.node, np.int64))
+        exact = self.exact_common_cuts
+        roots = np.concatenate([cl.rep[multi], singles]) if exact else cl.rep[multi]
+        for a in range(0, roots.size, self.batch_points):
+            r = roots[a:a + self.batch_points]
+            m = multi[a:a + self.batch_points]   # the clusters of the representatives in r
+            probe = cell = None
+            if not exact:
+                probe = pts.take(u32(cl.far[m])) if self.opts.adjust_visibility else None
+                if self.opts.adjust_geometry:
+                    lo, hi = self.grid.cell_bounds(cl.cell[m])
+                    cell = (vec3(mi.Point3f, lo), vec3(mi.Point3f, hi))
+            res = s.search(pts.take(u32(r)), keep_cuts=True, probe=probe, cell=cell,
+                           threshold_scale=self.opts.common_cut_relax, final_check=exact)
+            if exact:
+                self._put(pos[r], res)
+                self._rep_share(res, min(m.size, r.size), r.size)
+            for k, e in res.cuts.items():   # the representatives' cuts only
+                rep = dr.compress(e.point < dr.opaque(mi.UInt32, m.size))
+                parts[k][0].append(np.asarray(dr.gather(mi.UInt32, e.point, rep), np.int64) + a)
+                parts[k][1].append(np.asarray(dr.gather(mi.UInt32, e.node, rep), np.int64))
+        if not exact:
+            st["rep_nodes"] += s.counters["nodes_evaluated"] - n0
+            st["rep_rays"] += s.counters["shadow_rays"] - r0
+            for a in range(0, singles.size, self.batch_points):
+                r = singles[a:a + self.batch_points]
+                res = s.search(pts.take(u32(r)))
+                self._put(pos[r], res)
+                self._rep_share(res, 0, r.size)
+        self._done[pos[roots if exact else singles]] = True
         for k, (rp, nd) in parts.items():
             if not rp:
                 continue
@@ -281,62 +323,81 @@ class SpatialCoherence:
             cnt = np.bincount(rp, minlength=multi.size)
             # CSR: offsets on the host (per cluster), the nodes on the device
             self._cuts[k] = (np.concatenate([[0], np.cumsum(cnt)]), u32(nd[o2]))
-        st["rep_nodes"] += s.counters["nodes_evaluated"] - n0
-        st["rep_rays"] += s.counters["shadow_rays"] - r0
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
 
-    def _start(self, clusters: np.ndarray) -> tuple[dict, np.ndarray]:
-        """Start entries for a batch: the common cut of each point's cluster, the roots
-        for singletons; and the mask of clustered points."""
+    def _put(self, positions: np.ndarray, res) -> None:
+        idx = u32(positions)
+        for f, v in self._result.items():
+            dr.scatter(v, getattr(res, f), idx)
+        dr.eval(self._result)
+
+    def _rep_share(self, res, n_reps: int, n: int) -> None:
+        """Split the nodes and rays of a root search (representatives first, then
+        singletons) between the two statistics."""
+        st = self.stats
+        nodes, rays = np.asarray(res.nodes, np.int64), np.asarray(res.rays, np.int64)
+        st["rep_nodes"] += int(nodes[:n_reps].sum())
+        st["rep_rays"] += int(rays[:n_reps].sum())
+        st["singleton_nodes"] += int(nodes[n_reps:n].sum())
+        st["singleton_rays"] += int(rays[n_reps:n].sum())
+
+    def _start(self, clusters: np.ndarray) -> dict:
+        """Start entries of a batch of members: the common cut of each one's cluster."""
         s = self.search
         local = self._local[clusters]
-        members = np.flatnonzero(local >= 0)
-        singles = np.flatnonzero(local < 0)
         start = {}
         for kind, tree in s.trees.items():
             off, nodes = self._cuts.get(kind, (np.zeros(1, np.int64), None))
-            m = members[off[local[members] + 1] > off[local[members]]] if members.size else members
+            m = np.flatnonzero(off[local + 1] > off[local])
             lm = local[m]
             c = off[lm + 1] - off[lm]
             n = int(c.sum())
-            point, node = [u32(singles)], [dr.full(mi.UInt32, tree.root, singles.size)]
-            if n:
-                # entry e of the k-th member (on the device: a batch has millions of
-                # entries): rank k from a running count of the members' first entries,
-                # node nodes[off[cluster] + e - first entry of the member]
-                first = np.cumsum(c) - c
-                mark = dr.zeros(mi.UInt32, n)
-                dr.scatter(mark, 1, u32(first[1:]))
-                rank = dr.cumsum(mark)
-                e = dr.arange(mi.UInt32, n)
-                at = dr.gather(mi.UInt32, u32(off[lm]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
-                point.insert(0, dr.gather(mi.UInt32, u32(m), rank))
-                node.insert(0, dr.gather(mi.UInt32, nodes, at))
-            start[kind] = (concat(point), concat(node))
+            if not n:
+                start[kind] = (dr.zeros(mi.UInt32, 0), dr.zeros(mi.UInt32, 0))
+                continue
+            # entry e of the k-th member (on the device: a batch has millions of entries):
+            # rank k from a running count of the members' first entries, node
+            # nodes[off[cluster] + e - first entry of the member]
+            first = np.cumsum(c) - c
+            mark = dr.zeros(mi.UInt32, n)
+            dr.scatter(mark, 1, u32(first[1:]))
+            rank = dr.cumsum(mark)
+            e = dr.arange(mi.UInt32, n)
+            at = dr.gather(mi.UInt32, u32(off[lm]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
+            start[kind] = (dr.gather(mi.UInt32, u32(m), rank), dr.gather(mi.UInt32, nodes, at))
             dr.eval(start[kind])
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
             self.stats["nodes_saved"] += int(np.maximum(c - 1, 0).sum())
-        return start, local >= 0
+        return start
 
     def shade(self, pts: ShadingPoints):
-        """The members' searches for the next batch of the sorted points."""
+        """Results for the next batch of the sorted points: the members' searches from
+        their common cuts; the points searched in :meth:`order` are copied."""
         s, st = self.search, self.stats
-        clusters = self._cluster[self._cursor:self._cursor + pts.count]
+        a = self._cursor
         self._cursor += pts.count
-        start, clustered = self._start(clusters)
-        n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
-        res = s.search(pts, start=start)
-        st["member_nodes"] += s.counters["nodes_evaluated"] - n0
-        st["member_rays"] += s.counters["shadow_rays"] - r0
-        # over-cut events, counted on every OVER_CUT_STRIDE-th clustered point (a parent
-        # bound per start entry costs as much as the members' own bounds) and scaled
-        sample = np.flatnonzero(clustered)[::self.OVER_CUT_STRIDE]
-        if sample.size:
-            sub = {k: _select_points(p_, n_, sample, pts.count) for k, (p_, n_) in start.items()}
-            ov = np.asarray(over_cut(s, pts, sub, res.radiance_mean()))[sample]
+        base = dr.arange(mi.UInt32, pts.count) + dr.opaque(mi.UInt32, a)
+        out = {f: dr.gather(type(v), v, base) for f, v in self._result.items()}
+        todo = np.flatnonzero(~self._done[a:a + pts.count])
+        if todo.size:
+            mpts = pts.take(u32(todo))
+            start = self._start(self._cluster[a:a + pts.count][todo])
+            n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
+            res = s.search(mpts, start=start)
+            st["member_nodes"] += s.counters["nodes_evaluated"] - n0
+            st["member_rays"] += s.counters["shadow_rays"] - r0
+            idx = u32(todo)
+            for f in out:
+                dr.scatter(out[f], getattr(res, f), idx)
+            # over-cut events, counted on every OVER_CUT_STRIDE-th member (a parent bound
+            # per start entry costs as much as the members' own bounds) and scaled
+            sample = np.arange(0, todo.size, self.OVER_CUT_STRIDE)
+            sub = {k: _select_points(p_, n_, sample, mpts.count) for k, (p_, n_) in start.items()}
+            ov = np.asarray(over_cut(s, mpts, sub, res.radiance_mean()))[sample]
             st["over_cut_events"] += int((ov > 0).sum()) * self.OVER_CUT_STRIDE
             st["over_cut_nodes"] += int(ov.sum()) * self.OVER_CUT_STRIDE
             st["over_cut_sampled_points"] += int(sample.size)
-        return res
+        dr.eval(out)
+        return CutResult(out["radiance"], out["bound"], out["cut_size"], out["rays"], out["nodes"])

@@ -395,13 +395,13 @@ class CutSearch:
 
 
 def accumulator_width(n: int) -> int:
-    """Width of per-point accumulators for n points: the next power of two.
+    """Width of per-point accumulators for n points: the next power of two, at least 4096.
 
     Dr.Jit's LLVM ``scatter_reduce`` (expanded per thread) bakes the target's width into
     the kernel, so accumulators as wide as the batch would give every batch size (the
     number of clusters, the last batch) its own kernels, recompiled in every render;
     padded widths leave a handful of kernels that the cache keeps."""
-    return 1 << max(int(n) - 1, 0).bit_length()
+    return max(1 << 12, 1 << max(int(n) - 1, 0).bit_length())
 
 
 def _add3(target: "mi.Color3f", value: "mi.Color3f", index) -> None:

@@ -68,7 +68,8 @@ def test_spatial_matches_brute_force_like_none_with_fewer_nodes(name):
         s["nodes_evaluated"], i_none.stats["nodes_evaluated"])
     sp = s["spatial"]
     assert sp["clusters"] > 0 and sp["points_per_cluster"] > 2
-    assert sp["rep_nodes"] + sp["member_nodes"] == s["nodes_evaluated"]
+    assert sp["rep_nodes"] + sp["singleton_nodes"] + sp["member_nodes"] == s["nodes_evaluated"]
+    assert sp["rep_rays"] + sp["singleton_rays"] + sp["member_rays"] == s["shadow_rays"]
     assert sp["nodes_saved"] > 0
 
 
