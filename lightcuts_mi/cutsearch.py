@@ -124,12 +124,13 @@ class CutSearch:
         self.error_threshold = float(error_threshold)
         self.max_cut_size = int(max_cut_size)
         self._counters = {"nodes_evaluated": 0, "steps": 0}
-        self._counters.update(shadow_rays=0, shadow_rays_reused=0)
+        self._counters.update(shadow_rays=0, shadow_rays_reused=0, limited_points=0)
 
     @property
     def counters(self) -> dict:
-        """nodes_evaluated, shadow_rays, shadow_rays_reused, steps (so far; ray counts are
-        summed per point and added when a search ends)."""
+        """nodes_evaluated, shadow_rays, shadow_rays_reused, steps, limited_points (points
+        whose cut reached max_cut_size before every node met the threshold) so far; ray
+        counts are summed per point and added when a search ends."""
         return dict(self._counters)
 
     # ---------------------------------------------------------------- pieces
@@ -379,6 +380,7 @@ class CutSearch:
         self._counters["steps"] += steps
         self._counters["shadow_rays"] += int(dr.sum(rays)[0]) if P else 0
         self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0]) if P else 0
+        self._counters["limited_points"] += int(dr.count(limited)[0]) if P else 0
         bound = dr.zeros(mi.Float, Pw)
         cuts = {}
         for k, parts in frozen.items():

@@ -800,4 +800,5 @@ class ReconstructionCoherence(_ImageCoherence):
         s._counters["shadow_rays"] += int(dr.sum(rays)[0])
         s._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
         st["limited_points"] += int(dr.count(limited)[0])
+        s._counters["limited_points"] += int(dr.count(limited)[0])
         return CutResult(radiance, bound, size, rays, nodes)

@@ -143,3 +143,23 @@ def test_progress_reports_every_phase():
     assert phases[0] == "VPLs and light trees" and "camera pass" in phases
     last = [s for s in seen if s[0] == "shading"][-1]
     assert last[1] == last[2] == integ.stats["shading_points"]
+
+
+@pytest.mark.parametrize("coherence", ["none", "spatial"])
+def test_points_at_max_cut_size_are_counted_and_warned_about(coherence):
+    """A cut stopped by max_cut_size does not meet the error threshold: say so."""
+    import warnings
+
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(16, 16))
+    params = dict(type="lightcuts", coherence=coherence, area_vpls=1024, indirect_vpls=1024)
+    with pytest.warns(UserWarning, match="max_cut_size=8"):
+        small = mi.load_dict({**params, "max_cut_size": 8})
+        small.render(scene, seed=0, spp=1)
+    assert small.stats["cut_limited_points"] > 0.5 * 16 * 16
+    assert small.stats["max_cut_size_seen"] <= 8
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        full = mi.load_dict(params)
+        full.render(scene, seed=0, spp=1)
+    # points on the light's own plane reach any max_cut_size (their bound is infinite)
+    assert full.stats["cut_limited_points"] < 0.1 * 16 * 16

@@ -66,7 +66,9 @@ share work (:mod:`lightcuts_mi.coherence`).
    * - max_cut_size
      - int
      - 1000
-     - largest cut per shading point
+     - largest cut per shading point; a point that reaches it before every node meets
+       the threshold is counted (``cut_limited_points``) and, above 10% of the points, a
+       warning says to raise it (the 516K-VPL Hall: 76% at 1000, ~4000 needed)
    * - area_vpls, env_vpls, indirect_vpls, indirect_depth, indirect_clamp, vpl_seed
      -
      -
@@ -90,9 +92,10 @@ share work (:mod:`lightcuts_mi.coherence`).
 
 After a render, ``integrator.stats`` holds the ``vpl`` statistics plus ``tree_build_s``,
 ``avg_cut_size``, ``max_cut_size_seen``, ``nodes_evaluated``, ``shadow_rays``,
-``shadow_rays_reused``, ``wavefront_steps``, ``unbounded_bsdfs`` and the times per phase;
-with ``spatial``, ``stats["spatial"]``: grid, clusters, points per cluster, nodes and rays of
-the representatives (common cuts) and of the members, nodes saved against searches from
+``shadow_rays_reused``, ``wavefront_steps``, ``cut_limited_points``, ``unbounded_bsdfs`` and
+the times per phase; with ``spatial``, ``stats["spatial"]``: grid, clusters, points per
+cluster, nodes and rays of the representatives (common cuts), the singletons and the
+members, nodes saved against searches from
 the roots, over-cut events and nodes, and the common cuts' time; with ``reconstruction`` /
 ``sharing``, ``stats["reconstruction"]`` / ``stats["sharing"]``: blocks (by size), fallback
 blocks, corner samples and their rays, interior / fallback points and their rays;
@@ -123,6 +126,9 @@ ACCEPTED_COHERENCE = tuple(COHERENCE_MODES) + ("reconstruction", "sharing")
 class LightcutsIntegrator(ManyLightIntegrator):
     __doc__ = __doc__
     PLUGIN_NAME = "lightcuts"
+    #: share of points at max_cut_size above which a render warns (points on an area light's
+    #: own plane reach it by design: 1-3% of the Cornell box's and the Room's points)
+    LIMITED_WARN = 0.10
 
     def __init__(self, props: "mi.Properties"):
         super().__init__(props)
@@ -230,6 +236,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "shadow_rays": c["shadow_rays"],
             "shadow_rays_reused": c["shadow_rays_reused"],
             "wavefront_steps": c["steps"],
+            "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
         })
         if isinstance(self.strategy, SpatialCoherence):
@@ -238,6 +245,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
             self.stats["spatial"] = st
         elif self.strategy is not None:
             self.stats[self.coherence] = dict(self.strategy.stats)
+        limited = c["limited_points"] / max(self._points, 1)
+        if limited > self.LIMITED_WARN:
+            import warnings
+
+            warnings.warn(f"lightcuts: {c['limited_points']:,} of {self._points:,} shading points "
+                          f"({limited:.1%}) reached max_cut_size={self.max_cut_size} before their "
+                          f"cut met error_threshold={self.error_threshold}: their error is not "
+                          "bounded by the threshold there; raise max_cut_size")
         h, w, spp = self._shape
         px = max(w * h, 1)
         self.stats["shadow_rays_per_pixel"] = c["shadow_rays"] / px
