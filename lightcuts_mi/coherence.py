@@ -51,14 +51,16 @@
     left alone as fully shadowed (a total of 0 refines everything anyway, so in practice
     this is rare). The adjustments cost time too (a probe ray per occluded representative
     entry, eight corner distances per bound), and coarser common cuts mean more refinement
-    below them. They lower the over-cut, as the sketch says, but not the time:
-    ``benchmarks/bench_adjustments.py`` on the Room (35,043 VPLs; median of 3, CPU
-    seconds), 320x240: ``none`` 7.01, neither 6.34, visibility 6.37, geometry 6.65, both
-    6.60 (over-cut nodes 1.32M, 0.85M, 0.72M, 0.36M; nodes 19.6M, 19.6M, 22.8M, 22.9M);
-    160x120: 1.78, 1.80, 1.90, 1.85, 1.91. On the courtyard likewise (320x240: 6.56,
-    4.35, 4.46, 4.47, 4.64). Both are therefore off by default; the accuracy against the
-    brute-force sum is that of ``none`` without them (Room 160x120: mean relative error
-    1.87% vs 1.89%) and slightly worse with both (2.09%).
+    below them; with either on, a representative's search no longer gives its own final
+    result, so representatives are searched twice. They lower the over-cut nodes, as the
+    sketch says, but not the time: ``benchmarks/bench_adjustments.py`` on the Room (35,040
+    VPLs; median of 3, CPU seconds), 320x240: ``none`` 5.58, neither 4.72, visibility 4.77,
+    geometry 5.16, both 5.40 (over-cut nodes 1.28M, 0.75M, 0.65M, 0.32M; nodes 18.7M,
+    19.7M, 22.7M, 22.8M); 160x120: 1.70, 1.45, 1.76, 1.90, 1.92 (there the visibility
+    adjustment raises the over-cut *events*, 92.1% -> 94.3% of the clustered points, while
+    lowering the over-cut nodes, 461K -> 321K). Both are therefore off by default; the
+    accuracy against the brute-force sum is that of ``none`` without them (Room 160x120:
+    mean relative error 1.87% vs 1.89%) and slightly worse with both (2.09%).
 """
 from __future__ import annotations
 
@@ -70,7 +72,7 @@ import mitsuba as mi
 import numpy as np
 
 from .cutsearch import CutResult, CutSearch, over_cut
-from .arrays import concat, from_numpy, host3, u32, vec3
+from .arrays import from_numpy, host3, u32, vec3
 from .shading import ShadingPoints
 
 MODES = ("none", "spatial")
