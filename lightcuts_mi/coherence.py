@@ -303,7 +303,7 @@ class SpatialCoherence:
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
             if exact:
                 self._put(pos[r], res)
-                self._rep_share(res, min(m.size, r.size), r.size)
+                self._rep_share(res, m.size, r.size)
             for k, e in res.cuts.items():   # the representatives' cuts only
                 rep = dr.compress(e.point < dr.opaque(mi.UInt32, m.size))
                 parts[k][0].append(np.asarray(dr.gather(mi.UInt32, e.point, rep), np.int64) + a)
@@ -350,15 +350,10 @@ class SpatialCoherence:
         s = self.search
         local = self._local[clusters]
         start = {}
-        for kind, tree in s.trees.items():
-            off, nodes = self._cuts.get(kind, (np.zeros(1, np.int64), None))
-            m = np.flatnonzero(off[local + 1] > off[local])
-            lm = local[m]
-            c = off[lm + 1] - off[lm]
+        for kind in s.trees:
+            off, nodes = self._cuts[kind]   # every common cut covers every tree
+            c = off[local + 1] - off[local]  # >= 1 per member
             n = int(c.sum())
-            if not n:
-                start[kind] = (dr.zeros(mi.UInt32, 0), dr.zeros(mi.UInt32, 0))
-                continue
             # entry e of the k-th member (on the device: a batch has millions of entries):
             # rank k from a running count of the members' first entries, node
             # nodes[off[cluster] + e - first entry of the member]
@@ -367,8 +362,8 @@ class SpatialCoherence:
             dr.scatter(mark, 1, u32(first[1:]))
             rank = dr.cumsum(mark)
             e = dr.arange(mi.UInt32, n)
-            at = dr.gather(mi.UInt32, u32(off[lm]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
-            start[kind] = (dr.gather(mi.UInt32, u32(m), rank), dr.gather(mi.UInt32, nodes, at))
+            at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
+            start[kind] = (rank, dr.gather(mi.UInt32, nodes, at))
             dr.eval(start[kind])
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
             self.stats["nodes_saved"] += int(np.maximum(c - 1, 0).sum())

@@ -389,10 +389,7 @@ class CutSearch:
             if keep_cuts and parts:
                 live = _concat_many(parts)
                 cuts[k] = live.take(dr.compress(live.err >= 0))
-        first = dr.arange(mi.UInt32, P)
-        radiance, bound, size, rays, nodes = (dr.gather(type(a), a, first)
-                                              for a in (total, bound, size, rays, nodes))
-        dr.eval(radiance, bound, size, rays, nodes)
+        radiance, bound, size, rays, nodes = unpad(P, total, bound, size, rays, nodes)
         return CutResult(radiance, bound, size, rays, nodes, cuts, steps)
 
 
@@ -404,6 +401,14 @@ def accumulator_width(n: int) -> int:
     number of clusters, the last batch) its own kernels, recompiled in every render;
     padded widths leave a handful of kernels that the cache keeps."""
     return max(1 << 12, 1 << max(int(n) - 1, 0).bit_length())
+
+
+def unpad(n: int, *accumulators) -> tuple:
+    """The first n lanes of padded accumulators (:func:`accumulator_width`), evaluated."""
+    first = dr.arange(mi.UInt32, n)
+    out = tuple(dr.gather(type(a), a, first) for a in accumulators)
+    dr.eval(*out)
+    return out
 
 
 def _add3(target: "mi.Color3f", value: "mi.Color3f", index) -> None:
@@ -438,9 +443,7 @@ def over_cut(search: "CutSearch", pts: ShadingPoints, start: dict, total: "mi.Fl
         err = search.bound(tree, pdata, point, parent)
         over = has_parent & (err <= eps * dr.gather(mi.Float, total, point))
         dr.scatter_reduce(dr.ReduceOp.Add, count, 1, point, over)
-    count = dr.gather(mi.UInt32, count, dr.arange(mi.UInt32, pts.count))
-    dr.eval(count)
-    return count
+    return unpad(pts.count, count)[0]
 
 
 NCLASS = 32

@@ -93,7 +93,7 @@ import mitsuba as mi
 import numpy as np
 
 from .arrays import concat, from_numpy, host3, u32, vec3
-from .cutsearch import CutResult, CutSearch, _add3, _mean, accumulator_width
+from .cutsearch import CutResult, CutSearch, _add3, _mean, accumulator_width, unpad
 from .shading import ShadingPoints
 from .vpls import geometry
 
@@ -789,16 +789,14 @@ class ReconstructionCoherence(_ImageCoherence):
             if parts:
                 dr.scatter_reduce(dr.ReduceOp.Add, bound, parts[0]["err"], parts[0]["point"],
                                   parts[0]["err"] >= 0)
-        first = dr.arange(mi.UInt32, P)
-        radiance, bound, size, rays, nodes = (dr.gather(type(a), a, first)
-                                              for a in (total, bound, size - refined, rays, nodes))
-        dr.eval(radiance, bound, size, rays, nodes)
+        radiance, bound, size, rays, nodes = unpad(P, total, bound, size - refined, rays, nodes)
         for k, v in counts.items():
             st[k] += int(v[0])
         st["shadow_rays_saved"] += int(saved[0])
         # CutSearch sums its ray counters per search; add this traversal's
         s._counters["shadow_rays"] += int(dr.sum(rays)[0])
         s._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
-        st["limited_points"] += int(dr.count(limited)[0])
-        s._counters["limited_points"] += int(dr.count(limited)[0])
+        n_limited = int(dr.count(limited)[0])
+        st["limited_points"] += n_limited
+        s._counters["limited_points"] += n_limited
         return CutResult(radiance, bound, size, rays, nodes)

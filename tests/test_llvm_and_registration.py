@@ -75,23 +75,26 @@ def test_registration_when_variant_is_set_after_import():
     assert r.stdout.split() == ["VPLIntegrator", "LightcutsIntegrator", "True"]
 
 
-def test_scalar_variant_gets_a_clear_error():
-    code = ("import mitsuba as mi; mi.set_variant('scalar_rgb'); import lightcuts_mi\n"
-            "try:\n    mi.load_dict({'type': 'lightcuts'})\nexcept Exception as e:\n"
-            "    print('ERR', e)\n")
+def _load_error(setup: str, plugin: str, after: str = "") -> str:
+    """Stdout of a fresh process that runs ``setup``, loads ``plugin`` and prints
+    ``ERR <message>`` for the error that raises, then runs ``after``."""
+    code = (setup + "\ntry:\n    mi.load_dict({'type': %r})\nexcept Exception as e:\n"
+            "    print('ERR', e)\n" % plugin + after)
     r = _run(code)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "ERR" in r.stdout and "JIT variant" in r.stdout and "llvm_ad_rgb" in r.stdout
+    return r.stdout
+
+
+def test_scalar_variant_gets_a_clear_error():
+    out = _load_error("import mitsuba as mi; mi.set_variant('scalar_rgb'); import lightcuts_mi",
+                      "lightcuts")
+    assert "ERR" in out and "JIT variant" in out and "llvm_ad_rgb" in out
 
 
 def test_mono_variant_gets_a_clear_error():
     """Non-RGB JIT variants are refused when an integrator is made, not deep in a kernel."""
-    code = ("import lightcuts_mi, mitsuba as mi; mi.set_variant('llvm_ad_mono')\n"
-            "try:\n    mi.load_dict({'type': 'vpl'})\nexcept Exception as e:\n"
-            "    print('ERR', e)\n"
-            "mi.set_variant('llvm_ad_rgb')\n"
-            "print(isinstance(mi.load_dict({'type': 'lightcuts'}), mi.SamplingIntegrator))\n")
-    r = _run(code)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert "ERR" in r.stdout and "RGB JIT variant" in r.stdout and "llvm_ad_mono" in r.stdout
-    assert r.stdout.split()[-1] == "True"
+    out = _load_error("import lightcuts_mi, mitsuba as mi; mi.set_variant('llvm_ad_mono')", "vpl",
+                      "mi.set_variant('llvm_ad_rgb')\n"
+                      "print(isinstance(mi.load_dict({'type': 'lightcuts'}), mi.SamplingIntegrator))\n")
+    assert "ERR" in out and "RGB JIT variant" in out and "llvm_ad_mono" in out
+    assert out.split()[-1] == "True"
