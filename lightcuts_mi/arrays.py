@@ -56,3 +56,26 @@ def concat(parts: list):
         dr.scatter(out, p, dr.arange(mi.UInt32, n) + dr.opaque(mi.UInt32, off))
         off += n
     return out
+
+
+def scatter_add(target, value, index, active=True) -> None:
+    """``dr.scatter_reduce(Add, ...)`` that accepts an empty ``index``: Dr.Jit refuses a
+    scatter of a literal value (or mask) with an empty index (operand sizes 1 and 0), and
+    a batch, a light kind or a delta depth can have no entries."""
+    if dr.width(index):
+        dr.scatter_reduce(dr.ReduceOp.Add, target, value, index, active)
+
+
+def scatter(target, value, index, active=True) -> None:
+    """``dr.scatter`` that accepts an empty ``index`` (see :func:`scatter_add`)."""
+    if dr.width(index):
+        dr.scatter(target, value, index, active)
+
+
+def index_range(start: int, n: int) -> "mi.UInt32":
+    """The indices ``start, ..., start + n - 1`` with an opaque offset (a literal offset would
+    make a new kernel for every value); empty for ``n = 0``, where adding the opaque scalar
+    to an empty array would fail."""
+    if n <= 0:
+        return dr.zeros(mi.UInt32, 0)
+    return dr.arange(mi.UInt32, n) + dr.opaque(mi.UInt32, start)

@@ -72,7 +72,7 @@ import mitsuba as mi
 import numpy as np
 
 from .cutsearch import CutResult, CutSearch, over_cut
-from .arrays import from_numpy, host3, u32, vec3
+from .arrays import from_numpy, host3, index_range, scatter, u32, vec3
 from .shading import ShadingPoints
 
 MODES = ("none", "spatial")
@@ -305,6 +305,8 @@ class SpatialCoherence:
                 self._put(pos[r], res)
                 self._rep_share(res, m.size, r.size)
             for k, e in res.cuts.items():   # the representatives' cuts only
+                if not e.count:
+                    continue
                 rep = dr.compress(e.point < dr.opaque(mi.UInt32, m.size))
                 parts[k][0].append(np.asarray(dr.gather(mi.UInt32, e.point, rep), np.int64) + a)
                 parts[k][1].append(np.asarray(dr.gather(mi.UInt32, e.node, rep), np.int64))
@@ -332,7 +334,7 @@ class SpatialCoherence:
     def _put(self, positions: np.ndarray, res) -> None:
         idx = u32(positions)
         for f, v in self._result.items():
-            dr.scatter(v, getattr(res, f), idx)
+            scatter(v, getattr(res, f), idx)
         dr.eval(self._result)
 
     def _rep_share(self, res, n_reps: int, n: int) -> None:
@@ -359,7 +361,7 @@ class SpatialCoherence:
             # nodes[off[cluster] + e - first entry of the member]
             first = np.cumsum(c) - c
             mark = dr.zeros(mi.UInt32, n)
-            dr.scatter(mark, 1, u32(first[1:]))
+            scatter(mark, 1, u32(first[1:]))
             rank = dr.cumsum(mark)
             e = dr.arange(mi.UInt32, n)
             at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
@@ -375,7 +377,7 @@ class SpatialCoherence:
         s, st = self.search, self.stats
         a = self._cursor
         self._cursor += pts.count
-        base = dr.arange(mi.UInt32, pts.count) + dr.opaque(mi.UInt32, a)
+        base = index_range(a, pts.count)
         out = {f: dr.gather(type(v), v, base) for f, v in self._result.items()}
         todo = np.flatnonzero(~self._done[a:a + pts.count])
         if todo.size:
@@ -387,7 +389,7 @@ class SpatialCoherence:
             st["member_rays"] += s.counters["shadow_rays"] - r0
             idx = u32(todo)
             for f in out:
-                dr.scatter(out[f], getattr(res, f), idx)
+                scatter(out[f], getattr(res, f), idx)
             # over-cut events, counted on every OVER_CUT_STRIDE-th member (a parent bound
             # per start entry costs as much as the members' own bounds) and scaled
             sample = np.arange(0, todo.size, self.OVER_CUT_STRIDE)

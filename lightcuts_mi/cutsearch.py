@@ -29,7 +29,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import concat, from_numpy, u32, vec3
+from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, vec3
 from .bounds import dist2_to_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import ShadingPoints, light_terms
@@ -192,7 +192,7 @@ class CutSearch:
             parts, traced = [], []
             for a in range(0, n_new, self.MAX_LANES):
                 # (the offset is opaque: a literal would make a new kernel per value)
-                idx = dr.arange(mi.UInt32, min(n_new - a, self.MAX_LANES)) + dr.opaque(mi.UInt32, a)
+                idx = index_range(a, min(n_new - a, self.MAX_LANES))
                 g = lambda v: None if v is None else dr.gather(type(v), v, idx)  # noqa: E731
                 e, t = self.evaluate(tree, pts, pdata, g(point), g(node), g(mgv_in), g(reuse),
                                      g(vis_in), probe, cell)
@@ -248,6 +248,9 @@ class CutSearch:
         ``max_cut_size`` refines its largest-bound entries that fit and is then final.
         """
         P = pts.count
+        if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
+            z = dr.zeros(mi.UInt32, 0)
+            return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z)
         pdata = self.point_data(pts)
         start = start if start is not None else self.start_entries(P)
         Pw = accumulator_width(P)
@@ -266,9 +269,9 @@ class CutSearch:
                                       probe=probe, cell=cell)
             front[kind] = e
             _add3(total, e.est, e.point)
-            dr.scatter_reduce(dr.ReduceOp.Add, size, 1, e.point)
-            dr.scatter_reduce(dr.ReduceOp.Add, nodes, 1, e.point)
-            dr.scatter_reduce(dr.ReduceOp.Add, rays, traced, e.point)
+            scatter_add(size, 1, e.point)
+            scatter_add(nodes, 1, e.point)
+            scatter_add(rays, traced, e.point)
         eps = dr.opaque(mi.Float, self.error_threshold * threshold_scale)
         max_cut = dr.opaque(mi.UInt32, self.max_cut_size)
         steps = 0
@@ -281,7 +284,7 @@ class CutSearch:
                         ~dr.gather(mi.Bool, limited, e.point)
                     cand[k] = c
                     dr.scatter_reduce(dr.ReduceOp.Max, max_err, e.err, e.point, c)
-                    dr.scatter_reduce(dr.ReduceOp.Add, n_cand, 1, e.point, c)
+                    scatter_add(n_cand, 1, e.point, c)
                 budget = dr.select(size < max_cut, max_cut - size, 0)
                 fits = n_cand <= budget
                 # Over budget: refine the candidates of the largest bound classes that fit,
@@ -292,7 +295,7 @@ class CutSearch:
                     for k, e in front.items():
                         cls = _bound_class(e.err, dr.gather(mi.Float, max_err, e.point))
                         over = cand[k] & ~dr.gather(mi.Bool, fits, e.point)
-                        dr.scatter_reduce(dr.ReduceOp.Add, hist, 1, e.point * NCLASS + cls, over)
+                        scatter_add(hist, 1, e.point * NCLASS + cls, over)
                     acc = dr.zeros(mi.UInt32, Pw)
                     chosen = dr.select(fits, 31, -1)
                     base = dr.arange(mi.UInt32, Pw) * NCLASS
@@ -331,10 +334,10 @@ class CutSearch:
                                                 dr.gather(mi.Bool, par.vis, pi), probe, cell)
                     _add3(total, new.est, new.point)
                     _add3(total, -par.est, par.point)
-                    dr.scatter_reduce(dr.ReduceOp.Add, size, 1, par.point)
-                    dr.scatter_reduce(dr.ReduceOp.Add, nodes, 1, new.point)
-                    dr.scatter_reduce(dr.ReduceOp.Add, rays, traced, new.point)
-                    dr.scatter_reduce(dr.ReduceOp.Add, reused, 1, new.point, reuse)
+                    scatter_add(size, 1, par.point)
+                    scatter_add(nodes, 1, new.point)
+                    scatter_add(rays, traced, new.point)
+                    scatter_add(reused, 1, new.point, reuse)
                     nxt[k] = new
                 dr.eval(total, size, limited, nodes, rays, reused)
                 front = nxt
@@ -369,7 +372,7 @@ class CutSearch:
                     vidx = dr.compress(viol)
                     if dr.width(vidx):
                         back.append(e.take(vidx))
-                        dr.scatter(e.err, -1.0, vidx)
+                        scatter(e.err, -1.0, vidx)
                         dr.eval(e.err)
                 if back:
                     again = True
@@ -385,7 +388,7 @@ class CutSearch:
         cuts = {}
         for k, parts in frozen.items():
             for e in parts:
-                dr.scatter_reduce(dr.ReduceOp.Add, bound, e.err, e.point, e.err >= 0)
+                scatter_add(bound, e.err, e.point, e.err >= 0)
             if keep_cuts and parts:
                 live = _concat_many(parts)
                 cuts[k] = live.take(dr.compress(live.err >= 0))
@@ -413,7 +416,7 @@ def unpad(n: int, *accumulators) -> tuple:
 
 def _add3(target: "mi.Color3f", value: "mi.Color3f", index) -> None:
     for c in range(3):
-        dr.scatter_reduce(dr.ReduceOp.Add, target[c], value[c], index)
+        scatter_add(target[c], value[c], index)
 
 
 def _concat_many(parts: list):
@@ -442,7 +445,7 @@ def over_cut(search: "CutSearch", pts: ShadingPoints, start: dict, total: "mi.Fl
         has_parent = node != tree.root
         err = search.bound(tree, pdata, point, parent)
         over = has_parent & (err <= eps * dr.gather(mi.Float, total, point))
-        dr.scatter_reduce(dr.ReduceOp.Add, count, 1, point, over)
+        scatter_add(count, 1, point, over)
     return unpad(pts.count, count)[0]
 
 

@@ -92,7 +92,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import concat, from_numpy, host3, u32, vec3
+from .arrays import concat, from_numpy, host3, scatter, scatter_add, u32, vec3
 from .cutsearch import CutResult, CutSearch, _add3, _mean, accumulator_width, unpad
 from .shading import ShadingPoints
 from .vpls import geometry
@@ -331,7 +331,7 @@ class _ImageCoherence:
         def put(idx: np.ndarray, res):
             i = u32(idx)
             for f in out:
-                dr.scatter(out[f], getattr(res, f), i)
+                scatter(out[f], getattr(res, f), i)
 
         ci = np.flatnonzero(role == _ROLE_CORNER)
         if ci.size:
@@ -416,6 +416,8 @@ class CutSharingCoherence(_ImageCoherence):
         cid = self._pix2corner[corners]
         valid = np.all(cid >= 0, axis=1)
         L = self._corner_radiance().mean(1)
+        if L.size == 0:   # no corner of these blocks is a shading point
+            return valid
         Lc = np.where(cid >= 0, L[np.maximum(cid, 0)], 0.0)
         eps = self.search.error_threshold
         return valid & (Lc.max(1) - Lc.min(1) <= eps * Lc.mean(1))
@@ -696,8 +698,8 @@ class ReconstructionCoherence(_ImageCoherence):
             saved += mi.UInt32(dr.count((drop | do_int) & act & fresh))
             est_i = dr.select(do_int, M * interp, 0.0)
             _add3(total, est_i, pt)
-            dr.scatter_reduce(dr.ReduceOp.Add, size, 1, pt)
-            dr.scatter_reduce(dr.ReduceOp.Add, nodes, 1, pt)
+            scatter_add(size, 1, pt)
+            scatter_add(nodes, 1, pt)
             counts["interpolated_nodes"] += mi.UInt32(dr.count(do_int))
             counts["dropped_nodes"] += mi.UInt32(dr.count(drop))
             counts["below_nodes"] += mi.UInt32(dr.count(below_all))
@@ -709,8 +711,8 @@ class ReconstructionCoherence(_ImageCoherence):
             ent, traced = s.evaluate(tree, pts, pdata, ee["point"], ee["node"], ee["pmgv"],
                                      reuse, ee["pvis"])
             _add3(total, ent.est, ent.point)
-            dr.scatter_reduce(dr.ReduceOp.Add, rays, mi.UInt32(traced), ent.point)
-            dr.scatter_reduce(dr.ReduceOp.Add, reused, 1, ent.point, reuse)
+            scatter_add(rays, mi.UInt32(traced), ent.point)
+            scatter_add(reused, 1, ent.point, reuse)
             counts["evaluated_nodes"] += mi.UInt32(dr.width(idx))
             ee.update({"mgv": ent.mgv, "est": ent.est, "err": ent.err, "vis": ent.vis})
             return ee
@@ -740,7 +742,7 @@ class ReconstructionCoherence(_ImageCoherence):
                 c = (e["err"] > eps * dr.gather(mi.Float, tot, e["point"])) & \
                     ~dr.gather(mi.Bool, limited, e["point"])
                 cand[k] = c
-                dr.scatter_reduce(dr.ReduceOp.Add, n_cand, 1, e["point"], c)
+                scatter_add(n_cand, 1, e["point"], c)
             over = (size - refined) + n_cand > max_cut
             limited = limited | (over & (n_cand > 0))
             nxt = {}
@@ -752,7 +754,7 @@ class ReconstructionCoherence(_ImageCoherence):
                 if dr.width(ridx):
                     par = _take(e, ridx)
                     _add3(total, -par["est"], par["point"])
-                    dr.scatter_reduce(dr.ReduceOp.Add, refined, 1, par["point"])
+                    scatter_add(refined, 1, par["point"])
                     nxt[k] = children(k, par)
             dr.eval(total, refined, limited)
             return nxt
@@ -779,7 +781,7 @@ class ReconstructionCoherence(_ImageCoherence):
                 vidx = dr.compress(viol)
                 if dr.width(vidx):
                     again[k] = _take(e, vidx)
-                    dr.scatter(e["err"], -1.0, vidx)   # refined: marked in place
+                    scatter(e["err"], -1.0, vidx)   # refined: marked in place
                     dr.eval(e["err"])
             if not again:
                 break
@@ -787,7 +789,7 @@ class ReconstructionCoherence(_ImageCoherence):
         bound = dr.zeros(mi.Float, Pw)
         for k, parts in frozen.items():
             if parts:
-                dr.scatter_reduce(dr.ReduceOp.Add, bound, parts[0]["err"], parts[0]["point"],
+                scatter_add(bound, parts[0]["err"], parts[0]["point"],
                                   parts[0]["err"] >= 0)
         radiance, bound, size, rays, nodes = unpad(P, total, bound, size - refined, rays, nodes)
         for k, v in counts.items():

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import drjit as dr
 import mitsuba as mi
 
+from .arrays import index_range, scatter_add
 from .vpls import PointLights, geometry, shadow_ray
 
 
@@ -53,7 +54,7 @@ class ShadingPoints:
     def slice(self, start: int, stop: int) -> "ShadingPoints":
         # an opaque offset: a literal one would give every batch its own kernels
         stop = min(stop, self.count)
-        return self.take(dr.arange(mi.UInt32, max(stop - start, 0)) + dr.opaque(mi.UInt32, start))
+        return self.take(index_range(start, stop - start))
 
 
 @dataclass
@@ -119,7 +120,7 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
 
 def _scatter_rgb(target: "mi.Float", rgb: "mi.Color3f", pixel: "mi.UInt32", active=True) -> None:
     for c in range(3):
-        dr.scatter_reduce(dr.ReduceOp.Add, target, rgb[c], pixel * 3 + c, active)
+        scatter_add(target, rgb[c], pixel * 3 + c, active)
 
 
 def accumulate(target: "mi.Float", pts: ShadingPoints, radiance: "mi.Color3f") -> None:

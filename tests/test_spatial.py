@@ -93,3 +93,36 @@ def test_adjustments_lower_over_cut_events():
 def test_bad_spatial_parameters(params, match):
     with pytest.raises(Exception, match=match):
         mi.load_dict({"type": "lightcuts", "coherence": "spatial", **params})
+
+
+@pytest.mark.parametrize("mode", ["spatial", "none", "sharing", "reconstruction"])
+@pytest.mark.parametrize("n_points", [0, 1, 2, 3])
+def test_tiny_delta_depth_batches(mode, n_points):
+    """A delta depth can hold a handful of points (a camera pass on a real scene gave depths
+    of 12, 5, 3 points, and a member batch of 1): batches of 0-3 points, all on one wall (one
+    cluster: a representative and 0-2 members), shade like the same points in a full pass."""
+    from lightcuts_mi.shading import CameraPass
+
+    scene, pts = _points(res=(16, 16))
+    n = np.stack([np.asarray(pts.si.sh_frame.n[i]) for i in range(3)], 1)
+    wall = np.flatnonzero(np.abs(n[:, 2]) > 0.99)[:n_points]   # the back wall
+    from lightcuts_mi.arrays import u32
+
+    sub = pts.take(u32(wall))
+    integ = mi.load_dict({"type": "lightcuts", "coherence": mode, "area_vpls": 256,
+                          "indirect_vpls": 256})
+    vpls = integ.vpls(scene)
+    integ.begin_shading(scene, vpls, CameraPass([sub], None, 16, 16, 1))
+    shaded = integ.prepare_points(sub)
+    rad = integ.shade_points(scene, vpls, shaded)
+    got = np.array(rad).reshape(3, -1).T if n_points else np.zeros((0, 3))
+    assert got.shape == (n_points, 3)
+    integ.end_shading()
+    if n_points:
+        ref = mi.load_dict({"type": "lightcuts", "coherence": "none", "area_vpls": 256,
+                            "indirect_vpls": 256, "error_threshold": 0.0})
+        rv = ref.vpls(scene)
+        ref.begin_shading(scene, rv, CameraPass([shaded], None, 16, 16, 1))
+        exact = np.array(ref.shade_points(scene, rv, shaded)).reshape(3, -1).T
+        rel = np.abs(got.mean(1) - exact.mean(1)) / exact.mean(1)
+        assert np.isfinite(got).all() and rel.max() < 0.05
