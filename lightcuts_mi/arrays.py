@@ -63,6 +63,8 @@ def scatter_add(target, value, index, active=True) -> None:
     scatter of a literal value (or mask) with an empty index (operand sizes 1 and 0), and
     a batch, a light kind or a delta depth can have no entries."""
     if dr.width(index):
+        if dr.is_array_v(value) and type(value) is not type(target):
+            value = type(target)(value)   # e.g. float32 terms into a float64 sum
         dr.scatter_reduce(dr.ReduceOp.Add, target, value, index, active)
 
 

@@ -236,17 +236,39 @@ def _read_param(value, default, channels: int) -> _Param:
 
 
 @dataclass
+class _Spec:
+    """One microfacet lobe: reflection, or (``trans``) transmission through the surface."""
+    dist: int
+    alpha_u: _Param
+    alpha_v: _Param
+    eta: float = 0.0       # reflection: Fresnel eta (0: F <= 1); transmission: relative eta
+    spec: _Param = field(default_factory=lambda: _Param(const=(1.0, 1.0, 1.0)))
+    scale: float = 1.0     # upper bound of the blend / mask weight in front of the lobe
+    trans: bool = False
+
+
+@dataclass
 class _Lobe:
-    """Bound recipe for one side of one BSDF."""
+    """Bound recipe for one side of one BSDF: diffuse part + microfacet lobes (+ bump frame)."""
     kind: str = "zero"                 # 'zero' | 'bounded' | 'unbounded'
     has_diffuse: bool = False
     tau: float = 1.0
-    dist: int = _DIST_NONE
-    alpha_u: _Param = field(default_factory=lambda: _Param(const=1.0))
-    alpha_v: _Param = field(default_factory=lambda: _Param(const=1.0))
-    eta: float = 0.0                   # > 0: dielectric Fresnel with this eta; 0: F <= 1
-    spec: _Param = field(default_factory=lambda: _Param(const=(1.0, 1.0, 1.0)))
+    specs: list = field(default_factory=list)
+    bump: Any = None                   # BumpMap / NormalMap whose perturbed frame the row uses
     name: str = ""
+
+    def _slot(self, trans: bool, i: int):
+        s = [p for p in self.specs if p.trans == trans]
+        return s[i] if i < len(s) else None
+
+    @property
+    def dist(self) -> int:
+        s = self._slot(False, 0)
+        return s.dist if (s is not None and self.kind == "bounded") else _DIST_NONE
+
+
+_N_SLOTS = 3            # reflection lobe 1, reflection lobe 2, transmission lobe
+_SLOT_SPEC = ((False, 0), (False, 1), (True, 0))
 
 
 @dataclass
@@ -255,6 +277,8 @@ class MaterialTable:
 
     Rows 0/1: no surface (zero); rows 2/3: BSDF id not in the table (unbounded).
     ``lut[registry id] = i``; ``unbounded``: class names bounded by +inf.
+    ``dist``..``spec``: first reflection lobe; ``slots``: the same arrays for the second
+    reflection lobe and the transmission lobe (only when ``extended``).
     """
     lut: Any
     has_diffuse: Any
@@ -269,6 +293,10 @@ class MaterialTable:
     names: list
     unbounded: list
     textured: list                     # (row, lobe) with at least one texture parameter
+    extended: bool = False             # second lobe / transmission / bump rows present
+    slots: list = field(default_factory=list)     # [slot 1, slot 2] dicts of arrays
+    textured_slots: list = field(default_factory=list)   # (row, slot, _Spec) textured
+    bumps: list = field(default_factory=list)     # (table entry i, BumpMap/NormalMap object)
 
 
 def _distribution(bsdf) -> int:
@@ -341,26 +369,129 @@ def _is_lambertian(bsdf) -> bool:
         return False
 
 
-def _classify(bsdf, name_stack=()) -> tuple[_Lobe, _Lobe]:
-    """(front lobe, back lobe) bound recipes for one BSDF."""
+
+def _const_weight(tex_or_value, default: float) -> tuple[float, float]:
+    """(upper bound of 1 - w, upper bound of w) for a blend weight / opacity in [0, 1]."""
+    p = _read_param(tex_or_value, default, 1)
+    if p.texture is None:
+        w = min(max(float(p.const), 0.0), 1.0)
+        return 1.0 - w, w
+    try:                                          # bitmaps know their maximum
+        wmax = min(max(float(p.texture.max()), 0.0), 1.0)
+    except Exception:
+        wmax = 1.0
+    return 1.0, wmax
+
+
+def _scaled(lb: _Lobe, s: float) -> _Lobe:
+    return _Lobe(kind=lb.kind, has_diffuse=lb.has_diffuse, tau=lb.tau,
+                 specs=[_Spec(**{**p.__dict__, "scale": p.scale * s}) for p in lb.specs],
+                 bump=lb.bump, name=lb.name)
+
+
+def _combine(parts, name: str) -> _Lobe:
+    """Sum of weighted recipes [(lobe, weight upper bound)] (blendbsdf)."""
+    parts = [(lb, w) for lb, w in parts if w > 0 and lb.kind != "zero"]
+    if any(lb.kind == "unbounded" for lb, _ in parts):
+        return _Lobe(kind="unbounded", name=name)
+    if not parts:
+        return _Lobe(kind="zero", name=name)
+    bumps = {id(lb.bump) if lb.bump is not None else None for lb, _ in parts}
+    if len(bumps) > 1:                            # two different shading frames: not supported
+        return _Lobe(kind="unbounded", name=name)
+    diff = [lb for lb, _ in parts if lb.has_diffuse]
+    out = _Lobe(kind="bounded", has_diffuse=bool(diff),
+                tau=max([lb.tau for lb in diff], default=1.0), bump=parts[0][0].bump,
+                name=name)
+    for lb, w in parts:
+        out.specs += _scaled(lb, w).specs
+    return out
+
+
+def _merge_specs(lb: _Lobe) -> _Lobe:
+    """Fold lobes into the table's slots (2 reflection, 1 transmission); identical constant
+    lobes are summed; more lobes than slots: unbounded."""
+    if lb.kind != "bounded":
+        return lb
+    merged: list = []
+    for p in lb.specs:
+        for q in merged:
+            same = (q.trans == p.trans and q.dist == p.dist and q.eta == p.eta
+                    and all(x.texture is None for x in (p.alpha_u, p.alpha_v, p.spec,
+                                                         q.alpha_u, q.alpha_v, q.spec))
+                    and q.alpha_u.const == p.alpha_u.const and q.alpha_v.const == p.alpha_v.const)
+            if same:
+                q.spec = _Param(const=tuple(a * q.scale + b * p.scale for a, b in
+                                            zip(q.spec.const, p.spec.const)))
+                q.scale = 1.0
+                break
+        else:
+            merged.append(_Spec(**p.__dict__))
+    lb.specs = merged
+    if sum(not p.trans for p in merged) > 2 or sum(p.trans for p in merged) > 1:
+        return _Lobe(kind="unbounded", name=lb.name)
+    return lb
+
+
+def _alpha_uv(ch):
+    au = ch.get("alpha_u", ch.get("alpha"))
+    av = ch.get("alpha_v", au)
+    return _read_param(au, 0.1, 1), _read_param(av, 0.1, 1)
+
+
+def _classify(bsdf, depth: int = 0) -> tuple[_Lobe, _Lobe]:
+    """(front lobe, back lobe) bound recipes for one BSDF (recursive for composites)."""
+    f, b = _classify_raw(bsdf, depth)
+    return _merge_specs(f), _merge_specs(b)
+
+
+def _classify_raw(bsdf, depth: int) -> tuple[_Lobe, _Lobe]:
     cname = bsdf.class_name()
     flags = int(bsdf.flags())
     F = mi.BSDFFlags
     smooth = int(F.DiffuseReflection | F.GlossyReflection | F.DiffuseTransmission
                  | F.GlossyTransmission)
     zero = _Lobe(kind="zero", name=cname)
-    if cname.startswith("TwoSided") and not name_stack:
-        ch = _children(bsdf)
-        b0 = ch.get("brdf_0")
-        b1 = ch.get("brdf_1", b0)
-        if b0 is None:
-            return _Lobe(kind="unbounded", name=cname), _Lobe(kind="unbounded", name=cname)
-        front = _classify(b0, (cname,))[0]
-        back = _classify(b1, (cname,))[0]
-        return front, back
+    unb = _Lobe(kind="unbounded", name=cname)
+    if depth > 8:
+        return unb, unb
     if flags & smooth == 0:
         return zero, zero                                 # delta / null lobes only: M = 0
     ch = _children(bsdf)
+    if cname.startswith("TwoSided"):
+        b0 = ch.get("brdf_0")
+        b1 = ch.get("brdf_1", b0)
+        if b0 is None:
+            return unb, unb
+        return _classify(b0, depth + 1)[0], _classify(b1, depth + 1)[0]
+    if cname == "MaskBSDF":
+        nested = ch.get("nested_bsdf")
+        if nested is None:
+            return unb, unb
+        w = _const_weight(ch.get("opacity"), 0.5)[1]
+        return tuple(_combine([(lb, w)], lb.name) for lb in _classify(nested, depth + 1))
+    if cname == "BlendBSDF":
+        b0, b1 = ch.get("bsdf_0"), ch.get("bsdf_1")
+        if b0 is None or b1 is None:
+            return unb, unb
+        w0, w1 = _const_weight(ch.get("weight"), 0.5)
+        s0, s1 = _classify(b0, depth + 1), _classify(b1, depth + 1)
+        return (_combine([(s0[0], w0), (s1[0], w1)], cname),
+                _combine([(s0[1], w0), (s1[1], w1)], cname))
+    if cname in ("BumpMap", "NormalMap"):
+        nested = ch.get("nested_bsdf")
+        if nested is None:
+            return unb, unb
+        out = []
+        for lb in _classify(nested, depth + 1):
+            if lb.kind == "bounded":
+                if lb.bump is not None:                   # nested bump maps: not supported
+                    lb = _Lobe(kind="unbounded", name=cname)
+                else:
+                    lb = _Lobe(kind="bounded", has_diffuse=lb.has_diffuse, tau=lb.tau,
+                               specs=lb.specs, bump=bsdf, name=lb.name)
+            out.append(lb)
+        return tuple(out)
     if cname == "SmoothDiffuse":
         return _Lobe(kind="bounded", has_diffuse=True, tau=1.0, name=cname), zero
     if cname == "SmoothPlastic":
@@ -374,22 +505,41 @@ def _classify(bsdf, name_stack=()) -> tuple[_Lobe, _Lobe]:
         clone = mi.load_dict({"type": "roughplastic", "int_ior": eta, "ext_ior": 1.0,
                               "alpha": alpha,
                               "distribution": "ggx" if dist == _DIST_GGX else "beckmann"})
-        return _Lobe(kind="bounded", has_diffuse=True, tau=_measure_tau(clone), dist=dist,
-                     alpha_u=_Param(const=alpha), alpha_v=_Param(const=alpha), eta=eta,
-                     spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3),
+        spec = _Spec(dist=dist, alpha_u=_Param(const=alpha), alpha_v=_Param(const=alpha),
+                     eta=eta, spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3))
+        return _Lobe(kind="bounded", has_diffuse=True, tau=_measure_tau(clone), specs=[spec],
                      name=cname), zero
+    if cname == "PolarizedPlastic":
+        # RGB mode: diffuse (1-F(cos_i))(1-F(cos_o)) rho/pi cos_o -> tau <= 1 (F(cos_o) >= F(1));
+        # specular F D G S / (4 cos_i) with the dielectric F of eta (textured eta: F <= 1)
+        eta = _read_param(ch.get("eta"), 1.49, 1)
+        au, av = _alpha_uv(ch)
+        spec = _Spec(dist=_distribution(bsdf), alpha_u=au, alpha_v=av,
+                     eta=float(eta.const) if eta.texture is None else 0.0,
+                     spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3))
+        return _Lobe(kind="bounded", has_diffuse=True, tau=1.0, specs=[spec], name=cname), zero
     if cname == "RoughConductor":
-        au = ch.get("alpha_u", ch.get("alpha"))
-        av = ch.get("alpha_v", au)
-        return _Lobe(kind="bounded", dist=_distribution(bsdf),
-                     alpha_u=_read_param(au, 0.1, 1), alpha_v=_read_param(av, 0.1, 1), eta=0.0,
-                     spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3),
-                     name=cname), zero
+        au, av = _alpha_uv(ch)
+        spec = _Spec(dist=_distribution(bsdf), alpha_u=au, alpha_v=av, eta=0.0,
+                     spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3))
+        return _Lobe(kind="bounded", specs=[spec], name=cname), zero
+    if cname == "RoughDielectric":
+        au, av = _alpha_uv(ch)
+        eta = float(_read_param(ch.get("eta"), 1.5, 1).const)
+        dist = _distribution(bsdf)
+        sr = _read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3)
+        st_ = _read_param(ch.get("specular_transmittance"), (1.0,) * 3, 3)
+        sides = []
+        for e_refl, e_rel in ((eta, eta), (0.0, 1.0 / eta)):   # camera outside / inside
+            sides.append(_Lobe(kind="bounded", name=cname, specs=[
+                _Spec(dist=dist, alpha_u=au, alpha_v=av, eta=e_refl, spec=sr),
+                _Spec(dist=dist, alpha_u=au, alpha_v=av, eta=e_rel, spec=st_, trans=True)]))
+        return sides[0], sides[1]
     diffuse_only = flags & smooth == int(F.DiffuseReflection)
     if diffuse_only and _is_lambertian(bsdf):
         lobe = _Lobe(kind="bounded", has_diffuse=True, tau=1.0, name=cname)
         return lobe, lobe
-    return _Lobe(kind="unbounded", name=cname), _Lobe(kind="unbounded", name=cname)
+    return unb, unb
 
 
 def _bsdf_id(bsdf) -> int:
@@ -415,6 +565,21 @@ def _collect_bsdfs(obj, out: dict, depth: int = 0) -> None:
             _collect_bsdfs(v, out, depth + 1)
 
 
+def _slot_arrays(lobes, trans: bool, i: int) -> dict:
+    specs = [lb._slot(trans, i) if lb.kind == "bounded" else None for lb in lobes]
+
+    def const(p, default):
+        return p.const if p.texture is None else default
+    sp = [(1.0,) * 3 if s is None else tuple(c * s.scale for c in const(s.spec, (1.0,) * 3))
+          for s in specs]
+    return dict(
+        dist=mi.UInt32([s.dist if s is not None else 0 for s in specs]),
+        alpha_u=mi.Float([float(const(s.alpha_u, 1.0)) if s else 1.0 for s in specs]),
+        alpha_v=mi.Float([float(const(s.alpha_v, 1.0)) if s else 1.0 for s in specs]),
+        eta=mi.Float([float(s.eta) if s else 0.0 for s in specs]),
+        spec=mi.Color3f([c[0] for c in sp], [c[1] for c in sp], [c[2] for c in sp]))
+
+
 def build_material_table(scene: mi.Scene) -> MaterialTable:
     """Classify every BSDF of the scene once (see module docstring for the families)."""
     if not dr.is_jit_v(mi.Float):
@@ -429,37 +594,51 @@ def build_material_table(scene: mi.Scene) -> MaterialTable:
     lut = [1] * (max_id + 1)
     lut[0] = 0
     unbounded = []
+    bumps = []
     for bid, b in sorted(bsdfs.items()):
         front, back = _classify(b)
         lut[bid] = len(names)
+        bump = {id(lb.bump): lb.bump for lb in (front, back) if lb.kind == "bounded"
+                and lb.bump is not None}
+        if len(bump) > 1:                          # front and back in different frames
+            front = back = _Lobe(kind="unbounded", name=b.class_name())
+        elif bump:
+            bumps.append((len(names), next(iter(bump.values()))))
         names.append(b.class_name())
         lobes += [front, back]
         for lb in (front, back):
             if lb.kind == "unbounded" and lb.name not in unbounded:
                 unbounded.append(lb.name)
 
-    def const(p: _Param, default):
-        return p.const if p.texture is None else default
-
-    spec = [const(lb.spec, (1.0,) * 3) for lb in lobes]
+    s0 = _slot_arrays(lobes, False, 0)
+    extended = any(lb.kind == "bounded" and (lb.bump is not None or len(lb.specs) > 1
+                                             or any(p.trans for p in lb.specs))
+                   for lb in lobes)
+    textured_slots = []
+    for r, lb in enumerate(lobes):
+        for j, (tr, i) in enumerate(_SLOT_SPEC):
+            s = lb._slot(tr, i) if lb.kind == "bounded" else None
+            if s is not None and any(p.texture is not None
+                                     for p in (s.alpha_u, s.alpha_v, s.spec)):
+                textured_slots.append((r, j, s))
     table = MaterialTable(
         lut=mi.UInt32(lut),
         has_diffuse=mi.Bool([lb.kind == "bounded" and lb.has_diffuse for lb in lobes]),
         tau=mi.Float([lb.tau for lb in lobes]),
-        dist=mi.UInt32([lb.dist if lb.kind == "bounded" else 0 for lb in lobes]),
-        alpha_u=mi.Float([float(const(lb.alpha_u, 1.0)) for lb in lobes]),
-        alpha_v=mi.Float([float(const(lb.alpha_v, 1.0)) for lb in lobes]),
-        eta=mi.Float([float(lb.eta) for lb in lobes]),
-        spec=mi.Color3f([s[0] for s in spec], [s[1] for s in spec], [s[2] for s in spec]),
+        dist=s0["dist"], alpha_u=s0["alpha_u"], alpha_v=s0["alpha_v"], eta=s0["eta"],
+        spec=s0["spec"],
         unbounded_row=mi.Bool([lb.kind == "unbounded" for lb in lobes]),
         lobes=lobes, names=names, unbounded=unbounded,
-        textured=[(r, lb) for r, lb in enumerate(lobes) if lb.kind == "bounded" and lb.dist
-                  and any(p.texture is not None for p in (lb.alpha_u, lb.alpha_v, lb.spec))],
+        textured=[(r, s) for r, j, s in textured_slots if j == 0],
+        extended=extended,
+        slots=[_slot_arrays(lobes, tr, i) for tr, i in _SLOT_SPEC[1:]] if extended else [],
+        textured_slots=textured_slots, bumps=bumps,
     )
     dr.make_opaque(table.lut, table.has_diffuse, table.tau, table.dist, table.alpha_u,
                    table.alpha_v, table.eta, table.spec, table.unbounded_row)
+    for s in table.slots:
+        dr.make_opaque(*s.values())
     return table
-
 
 # --------------------------------------------------------------------------- per point
 
@@ -486,9 +665,42 @@ class PointMaterial(metaclass=_PMMeta):
         self.eta, self.sign, self.unbounded = eta, sign, unbounded
 
 
-def _g1_over_4cos(dist, au, av, wi):
-    """Mitsuba's Smith G1(wi) / (4 |cos_i|), in a form stable at grazing angles."""
+class _PMExtMeta(_PMMeta):
+    @property
+    def DRJIT_STRUCT(cls):  # noqa: N802
+        d = dict(_PMMeta.DRJIT_STRUCT.fget(cls))
+        d.update({"ks2": mi.Color3f, "alpha2": mi.Float, "dist2": mi.UInt32, "eta2": mi.Float,
+                  "kt": mi.Color3f, "alpha_t": mi.Float, "dist_t": mi.UInt32,
+                  "eta_t": mi.Float, "nrm": mi.Vector3f})
+        return d
+
+
+class PointMaterialExt(PointMaterial, metaclass=_PMExtMeta):
+    """PointMaterial of scenes with composite / two-lobe / transmissive / bump-mapped BSDFs.
+
+    Extra fields: second reflection lobe (ks2, alpha2, dist2, eta2); transmission lobe
+    (kt = S_t G1(wi)/|cos_i| a_max/a_min, alpha_t, dist_t, eta_t: relative eta of the camera
+    side); nrm: world shading normal the bound uses (the perturbed one for bump/normal maps).
+    """
+
+    def __init__(self, ks2=None, alpha2=None, dist2=None, eta2=None, kt=None, alpha_t=None,
+                 dist_t=None, eta_t=None, nrm=None, **kw):
+        super().__init__(**kw)
+        self.ks2, self.alpha2, self.dist2, self.eta2 = ks2, alpha2, dist2, eta2
+        self.kt, self.alpha_t, self.dist_t, self.eta_t = kt, alpha_t, dist_t, eta_t
+        self.nrm = nrm
+
+
+def _g1_over_4cos(dist, au, av, wi, iso=None):
+    """Mitsuba's Smith G1(wi) / (4 |cos_i|), in a form stable at grazing angles.
+
+    ``iso`` (lanes whose tangent frame is unknown, e.g. bump-mapped): use min(au, av) for both
+    axes -- G1 / cos decreases with the projected roughness, so this is an upper bound.
+    """
     xy = dr.square(au * wi.x) + dr.square(av * wi.y)
+    if iso is not None:
+        amin = dr.minimum(au, av)
+        xy = dr.select(iso, dr.square(amin) * (dr.square(wi.x) + dr.square(wi.y)), xy)
     z = dr.abs(wi.z)
     ggx = 0.5 * dr.rcp(z + dr.sqrt(dr.square(z) + xy))
     a = z * dr.rsqrt(xy)                                   # inf when xy == 0
@@ -497,6 +709,64 @@ def _g1_over_4cos(dist, au, av, wi):
                      (3.535 + 2.181 * a_f) / (1 + 2.276 * a_f + 2.577 * dr.square(a_f))
                      * 0.25 * dr.rsqrt(xy))
     return dr.select(dist == _DIST_GGX, ggx, beck)
+
+
+def _perturbed_normal(bump, si: mi.SurfaceInteraction3f, m) -> mi.Vector3f:
+    """Local perturbed normal of a BumpMap / NormalMap (Mitsuba 3.9's ``frame()``, with
+    ``flip_invalid_normals = true``, the default)."""
+    ch = _children(bump)
+    wi = si.wi
+    if bump.class_name() == "NormalMap":
+        c = mi.Color3f(ch["normalmap"].eval(si, m))
+        n = mi.Vector3f(c[0], c[1], c[2]) * 2.0 - 1.0
+        flip = wi.z * dr.dot(wi, n) <= 0
+        n = dr.select(flip, mi.Vector3f(-n.x, -n.y, n.z), n)
+        return dr.normalize(n)
+    scale = float(ch.get("scale", 1.0))
+    grad = ch["nested_texture"].eval_1_grad(si, m) * scale
+    ns = si.sh_frame.n
+    dpdu = ns * (grad.x - dr.dot(ns, si.dp_du)) + si.dp_du
+    dpdv = ns * (grad.y - dr.dot(ns, si.dp_dv)) + si.dp_dv
+    n = dr.normalize(dr.cross(dpdu, dpdv))
+    n = dr.select(dr.dot(si.n, n) < 0, -n, n)
+    n = si.to_local(n)
+    flip = wi.z * dr.dot(wi, n) <= 0
+    return dr.select(flip, mi.Vector3f(-n.x, -n.y, n.z), n)
+
+
+def _shadow_terminator(n_loc: mi.Vector3f) -> mi.Float:
+    """Mitsuba's bump shadowing term at wo = n (<= 1): the diffuse probe's attenuation."""
+    z2 = dr.square(n_loc.z)
+    t2 = dr.maximum(1 - z2, 0.0) / dr.maximum(z2, 1e-12)
+    a2 = dr.minimum(0.125 * t2, 1.0)
+    return 2.0 / (1.0 + dr.sqrt(1.0 + a2 * t2))
+
+
+def _slot_coeffs(table, arrays, j, row, active, si, wi, iso, trans=False):
+    """(k, alpha_max, dist, eta) of microfacet slot j for each point."""
+    dist = dr.gather(mi.UInt32, arrays["dist"], row, active)
+    au = dr.gather(mi.Float, arrays["alpha_u"], row)
+    av = dr.gather(mi.Float, arrays["alpha_v"], row)
+    eta = dr.gather(mi.Float, arrays["eta"], row)
+    spec = dr.gather(mi.Color3f, arrays["spec"], row)
+    for r, jj, s in table.textured_slots:
+        if jj != j:
+            continue
+        m = active & (row == r)
+        if s.alpha_u.texture is not None:
+            au = dr.select(m, s.alpha_u.texture.eval_1(si, m), au)
+        if s.alpha_v.texture is not None:
+            av = dr.select(m, s.alpha_v.texture.eval_1(si, m), av)
+        if s.spec.texture is not None:
+            spec = dr.select(m, mi.Color3f(s.spec.texture.eval(si, m)) * s.scale, spec)
+    has_s = active & (dist != _DIST_NONE)
+    au, av = dr.abs(au), dr.abs(av)
+    amin = dr.maximum(dr.minimum(au, av), 1e-7)
+    amax = dr.maximum(dr.maximum(au, av), 1e-7)
+    g = _g1_over_4cos(dist, au, av, wi, iso) * (amax / amin) * _SPEC_MARGIN
+    if trans:
+        g = g * 4.0                                  # G1 / |cos_i|
+    return dr.select(has_s, spec * g, 0.0), mi.Float(amax), dr.select(has_s, dist, 0), eta
 
 
 def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
@@ -514,36 +784,51 @@ def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
     unb = dr.gather(mi.Bool, table.unbounded_row, row) & active
     has_d = dr.gather(mi.Bool, table.has_diffuse, row) & active
     tau = dr.gather(mi.Float, table.tau, row)
-    dist = dr.gather(mi.UInt32, table.dist, row, active)
-    au = dr.gather(mi.Float, table.alpha_u, row)
-    av = dr.gather(mi.Float, table.alpha_v, row)
-    eta = dr.gather(mi.Float, table.eta, row)
-    spec = dr.gather(mi.Color3f, table.spec, row)
-    for r, lb in table.textured:                        # handful of textured materials
-        m = active & (row == r)
-        if lb.alpha_u.texture is not None:
-            au = dr.select(m, lb.alpha_u.texture.eval_1(si, m), au)
-        if lb.alpha_v.texture is not None:
-            av = dr.select(m, lb.alpha_v.texture.eval_1(si, m), av)
-        if lb.spec.texture is not None:
-            spec = dr.select(m, mi.Color3f(lb.spec.texture.eval(si, m)), spec)
-
     bsdf = si.bsdf()
-    k = mi.Color3f(bsdf.eval(_diffuse_ctx(), si, mi.Vector3f(0, 0, sign), has_d))
-    kd = dr.select(has_d, k * tau, 0.0)
-
-    has_s = active & (dist != _DIST_NONE)
-    au, av = dr.abs(au), dr.abs(av)
-    amin = dr.maximum(dr.minimum(au, av), 1e-7)
-    amax = dr.maximum(dr.maximum(au, av), 1e-7)
     wi = mi.Vector3f(si.wi)
-    g = _g1_over_4cos(dist, au, av, wi) * (amax / amin) * _SPEC_MARGIN
-    ks = dr.select(has_s, spec * g, 0.0)
+    iso = None
+    if not table.extended:
+        arrays0 = dict(dist=table.dist, alpha_u=table.alpha_u, alpha_v=table.alpha_v,
+                       eta=table.eta, spec=table.spec)
+        ks, amax, dist, eta = _slot_coeffs(table, arrays0, 0, row, active, si, wi, None)
+        k = mi.Color3f(bsdf.eval(_diffuse_ctx(), si, mi.Vector3f(0, 0, sign), has_d))
+        kd = dr.select(has_d, k * tau, 0.0)
+        return PointMaterial(kd=mi.Color3f(kd), ks=mi.Color3f(ks), alpha=amax, dist=dist,
+                             eta=mi.Float(eta), sign=mi.Float(sign), unbounded=mi.Bool(unb))
 
-    pm = PointMaterial(kd=mi.Color3f(kd), ks=mi.Color3f(ks), alpha=mi.Float(amax),
-                       dist=dr.select(has_s, dist, 0), eta=mi.Float(eta),
-                       sign=mi.Float(sign), unbounded=mi.Bool(unb))
-    return pm
+    # bump / normal maps: the perturbed normal (local), wi in that frame, the diffuse probe
+    n_loc = mi.Vector3f(0, 0, 1)
+    bumped = mi.Bool(False)
+    for i, bump in table.bumps:
+        m = active & (ent == i)
+        n_loc = dr.select(m, _perturbed_normal(bump, si, m), n_loc)
+        bumped |= m
+    wo_probe = n_loc * sign
+    if table.bumps:
+        zp = dr.dot(wi, n_loc)
+        # the nested BSDF must see wi on the same side, and the probe wo = +-n_p must pass
+        # Mitsuba's same-side check (n_p.z > 0)
+        unb |= bumped & ((zp * wi.z <= 0) | (n_loc.z <= 1e-4))
+        t = dr.sqrt(dr.maximum(1 - dr.square(zp), 0.0))
+        wi = dr.select(bumped, mi.Vector3f(t, 0.0, zp), wi)
+        iso = bumped
+    arrays0 = dict(dist=table.dist, alpha_u=table.alpha_u, alpha_v=table.alpha_v,
+                   eta=table.eta, spec=table.spec)
+    ks, amax, dist, eta = _slot_coeffs(table, arrays0, 0, row, active, si, wi, iso)
+    ks2, amax2, dist2, eta2 = _slot_coeffs(table, table.slots[0], 1, row, active, si, wi, iso)
+    kt, amaxt, distt, etat = _slot_coeffs(table, table.slots[1], 2, row, active, si, wi, iso,
+                                          trans=True)
+    k = mi.Color3f(bsdf.eval(_diffuse_ctx(), si, wo_probe, has_d))
+    if table.bumps:
+        k = dr.select(bumped, k * (dr.rcp(_shadow_terminator(n_loc)) * _SPEC_MARGIN), k)
+    kd = dr.select(has_d, k * tau, 0.0)
+    nrm = dr.select(bumped, si.to_world(n_loc), si.sh_frame.n) if table.bumps \
+        else mi.Vector3f(si.sh_frame.n)
+    return PointMaterialExt(kd=mi.Color3f(kd), ks=mi.Color3f(ks), alpha=amax, dist=dist,
+                            eta=mi.Float(eta), sign=mi.Float(sign), unbounded=mi.Bool(unb),
+                            ks2=mi.Color3f(ks2), alpha2=amax2, dist2=dist2, eta2=mi.Float(eta2),
+                            kt=mi.Color3f(kt), alpha_t=amaxt, dist_t=distt,
+                            eta_t=mi.Float(etat), nrm=mi.Vector3f(nrm))
 
 
 _ACOS_EPS = 4e-4
@@ -569,19 +854,22 @@ def _d_sup(dist, alpha, theta_min):
 
 
 def has_glossy(table: MaterialTable) -> bool:
-    """Whether any material of the table has a glossy (microfacet) lobe."""
-    return any(getattr(l, "dist", 0) != _DIST_NONE for l in table.lobes)
+    """Whether any material of the table has a glossy (microfacet) lobe or needs the extended
+    bound (second lobe, transmission, bump-mapped frame)."""
+    return table.extended or any(getattr(l, "dist", 0) != _DIST_NONE for l in table.lobes)
 
 
 def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vector3f,
             bmax_rel: mi.Vector3f, glossy: bool = True) -> mi.Color3f:
     """Per-channel upper bound of bsdf.eval over wi = v/|v|, v in [bmin_rel, bmax_rel].
 
-    n: world shading normal; wo: unit world direction towards the camera.  Pure arithmetic.
-    ``glossy=False`` (no glossy lobe in the scene: :func:`has_glossy`) skips that lobe.
+    n: world shading normal (replaced by ``pm.nrm`` for a :class:`PointMaterialExt`); wo: unit
+    world direction towards the camera.  Pure arithmetic.  ``glossy=False`` (no glossy lobe in
+    the scene: :func:`has_glossy`) skips the microfacet lobes.
     """
+    ext = isinstance(pm, PointMaterialExt)
     bmin_rel, bmax_rel = mi.Vector3f(bmin_rel), mi.Vector3f(bmax_rel)
-    ne = mi.Vector3f(n) * pm.sign
+    ne = mi.Vector3f(pm.nrm if ext else n) * pm.sign
     wo = mi.Vector3f(wo)
     cos_up = box_cos_bound(bmin_rel, bmax_rel, ne)
     res = pm.kd * dr.maximum(cos_up, 0.0)
@@ -604,20 +892,44 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
         min_cos = dr.minimum(min_cos, dr.dot(corner, cdir) * dr.rsqrt(l2))
     theta_l = dr.acos(dr.clip(min_cos, -1.0, 1.0)) + _ACOS_EPS
     ok &= theta_l < 0.5 * dr.pi - 1e-4
+    r = 2 * dr.sin(0.5 * theta_l)
     # half-vector cone: (wo + wi) in the ball B(wo + c, 2 sin(theta_l / 2))
     s0 = wo + cdir
     ls0 = dr.norm(s0)
-    r = 2 * dr.sin(0.5 * theta_l)
-    ok &= r < ls0 * (1 - 1e-6)
+    okr = ok & (r < ls0 * (1 - 1e-6))
     theta_h = dr.asin(dr.clip(r / ls0, 0.0, 1.0))
     h0 = s0 / ls0
-    theta_min = dr.select(ok, dr.maximum(_angle(ne, h0) - theta_h - _ANGLE_EPS, 0.0), 0.0)
-    d_up = _d_sup(pm.dist, pm.alpha, theta_min)
+    theta_min = dr.select(okr, dr.maximum(_angle(ne, h0) - theta_h - _ANGLE_EPS, 0.0), 0.0)
     # Fresnel (dielectric, decreasing in cos_d = wo.H): cos_d >= cos(angle(wo, h0) + theta_h)
     ang_d = dr.minimum(_angle(wo, h0) + theta_h + _ANGLE_EPS, 0.5 * dr.pi)
-    cos_d = dr.select(ok, dr.maximum(dr.cos(ang_d), 0.0), 0.0)
+    cos_d = dr.select(okr, dr.maximum(dr.cos(ang_d), 0.0), 0.0)
+    refl = (pm.dist != _DIST_NONE) & (cos_up > 0)
+    d_up = _d_sup(pm.dist, pm.alpha, theta_min)
     f = mi.fresnel(cos_d, dr.select(pm.eta > 0, pm.eta, 1.5))[0]
     f = dr.select(pm.eta > 0, dr.minimum(f * (1 + 1e-4), 1.0), 1.0)
     spec = pm.ks * (d_up * f)
-    res += dr.select((pm.dist != _DIST_NONE) & (cos_up > 0), spec, 0.0)
+    res += dr.select(refl, spec, 0.0)
+    if ext:
+        # second reflection lobe: same half-vector cone, its own alpha / Fresnel
+        d2 = _d_sup(pm.dist2, pm.alpha2, theta_min)
+        f2 = mi.fresnel(cos_d, dr.select(pm.eta2 > 0, pm.eta2, 1.5))[0]
+        f2 = dr.select(pm.eta2 > 0, dr.minimum(f2 * (1 + 1e-4), 1.0), 1.0)
+        res += dr.select((pm.dist2 != _DIST_NONE) & (cos_up > 0), pm.ks2 * (d2 * f2), 0.0)
+        # transmission lobe: light on the other side; generalized half-vector
+        # h = wo + eta wi lies in the ball B(wo + eta c, eta r); |wo.m||wi.m| <= 1 and
+        # |h| >= max(|s0t| - eta r, |1 - eta|)
+        cos_dn = box_cos_bound(bmin_rel, bmax_rel, -ne)
+        et = dr.select(pm.eta_t > 0, pm.eta_t, 1.5)
+        s0t = wo + et * cdir
+        ls0t = dr.norm(s0t)
+        rt = et * r
+        okt = ok & (rt < ls0t * (1 - 1e-6))
+        th_t = dr.asin(dr.clip(rt / ls0t, 0.0, 1.0))
+        a_t = _angle(ne, s0t)
+        a_t = dr.minimum(a_t, dr.pi - a_t)            # m is flipped to the normal's side
+        theta_t = dr.select(okt, dr.maximum(a_t - th_t - _ANGLE_EPS, 0.0), 0.0)
+        dt = _d_sup(pm.dist_t, pm.alpha_t, theta_t)
+        hmin = dr.maximum(dr.select(okt, ls0t - rt, 0.0), dr.abs(1 - et)) * (1 - 1e-4)
+        jac = dr.rcp(dr.square(hmin))
+        res += dr.select((pm.dist_t != _DIST_NONE) & (cos_dn > 0), pm.kt * (dt * jac), 0.0)
     return dr.select(pm.unbounded, dr.inf, res)

@@ -257,7 +257,11 @@ class CutSearch:
         rays = dr.zeros(mi.UInt32, Pw)
         reused = dr.zeros(mi.UInt32, Pw)
         nodes = dr.zeros(mi.UInt32, Pw)
-        total = dr.zeros(mi.Color3f, Pw)   # running sum of the current cut's estimates
+        # running sum of the current cut's estimates, in double precision: float atomics
+        # add in whatever order the threads run, and a float32 sum would then differ in
+        # its last bits from one run to the next (a float64 sum rounds back to the same
+        # float32 total: the same seed gives the same image)
+        total = dr.zeros(mi.Color3d, Pw)
         size = dr.zeros(mi.UInt32, Pw)
         limited = dr.zeros(mi.Bool, Pw)
         frozen = {k: [] for k in start}   # parts checked at the end of a round
@@ -277,7 +281,7 @@ class CutSearch:
         steps = 0
         while True:
             while any(e.count for e in front.values()):
-                tot = _mean(total)
+                tot = mi.Float(_mean(total))
                 cand, max_err, n_cand = {}, dr.zeros(mi.Float, Pw), dr.zeros(mi.UInt32, Pw)
                 for k, e in front.items():
                     c = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
@@ -357,7 +361,7 @@ class CutSearch:
             # parts of earlier rounds passed against the totals then, so only their points
             # whose total has fallen since can fail. Failing entries go back to the
             # frontier and are marked refined in place (err < 0).
-            tot = _mean(total)
+            tot = mi.Float(_mean(total))
             fell = tot < checked
             again = False
             for k in frozen:
@@ -384,7 +388,7 @@ class CutSearch:
         self._counters["shadow_rays"] += int(dr.sum(rays)[0]) if P else 0
         self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0]) if P else 0
         self._counters["limited_points"] += int(dr.count(limited)[0]) if P else 0
-        bound = dr.zeros(mi.Float, Pw)
+        bound = dr.zeros(mi.Float64, Pw)
         cuts = {}
         for k, parts in frozen.items():
             for e in parts:
@@ -407,16 +411,20 @@ def accumulator_width(n: int) -> int:
 
 
 def unpad(n: int, *accumulators) -> tuple:
-    """The first n lanes of padded accumulators (:func:`accumulator_width`), evaluated."""
+    """The first n lanes of padded accumulators (:func:`accumulator_width`), evaluated;
+    double-precision sums come back in single precision."""
     first = dr.arange(mi.UInt32, n)
-    out = tuple(dr.gather(type(a), a, first) for a in accumulators)
+    single = {mi.Float64: mi.Float, mi.Color3d: mi.Color3f}   # double-precision sums
+    out = tuple(single.get(type(a), type(a))(dr.gather(type(a), a, first)) for a in accumulators)
     dr.eval(*out)
     return out
 
 
-def _add3(target: "mi.Color3f", value: "mi.Color3f", index) -> None:
+def _add3(target, value: "mi.Color3f", index) -> None:
+    """target[index] += value per channel (``target``: a float32 or float64 colour)."""
+    T = type(target[0])
     for c in range(3):
-        scatter_add(target[c], value[c], index)
+        scatter_add(target[c], T(value[c]), index)
 
 
 def _concat_many(parts: list):

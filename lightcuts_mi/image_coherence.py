@@ -632,7 +632,7 @@ class ReconstructionCoherence(_ImageCoherence):
         eps = dr.opaque(mi.Float, s.error_threshold)
         max_cut = dr.opaque(mi.UInt32, s.max_cut_size)
         Pw = accumulator_width(P)   # per-point accumulators (see there)
-        total = dr.zeros(mi.Color3f, Pw)
+        total = dr.zeros(mi.Color3d, Pw)   # (double: see CutSearch.search)
         size = dr.zeros(mi.UInt32, Pw)
         rays = dr.zeros(mi.UInt32, Pw)
         nodes = dr.zeros(mi.UInt32, Pw)
@@ -683,7 +683,7 @@ class ReconstructionCoherence(_ImageCoherence):
                 lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
                 interp += dr.gather(mi.Float, wts[c], pt) * g
             drop = cand & occ_all & at_below & self.allow_drop
-            tot_p = dr.gather(mi.Float, _mean(total), pt)
+            tot_p = dr.gather(mi.Float, mi.Float(_mean(total)), pt)
             agree = (hi - lo <= eps * lo) if self.node_relative else (hi - lo <= eps * tot_p)
             do_int = cand & at_below & ~occ_all & vis_all & (lo > 0) & agree & \
                 self.allow_interpolation
@@ -735,7 +735,7 @@ class ReconstructionCoherence(_ImageCoherence):
         def refine(evald: dict) -> dict:
             """Split the over-threshold evaluated entries; returns the next frontier."""
             nonlocal limited
-            tot = _mean(total)
+            tot = mi.Float(_mean(total))
             cand = {}
             n_cand = dr.zeros(mi.UInt32, Pw)
             for k, e in evald.items():
@@ -769,7 +769,7 @@ class ReconstructionCoherence(_ImageCoherence):
                 dr.eval(total, size, nodes, rays)
                 front = {k: v for k, v in refine(evald).items() if v is not None}
             # the stopping rule against the final totals
-            tot = _mean(total)
+            tot = mi.Float(_mean(total))
             again = {}
             for k in list(frozen):
                 e = _concat(frozen[k])
@@ -786,7 +786,7 @@ class ReconstructionCoherence(_ImageCoherence):
             if not again:
                 break
             front = {k: v for k, v in refine(again).items() if v is not None}
-        bound = dr.zeros(mi.Float, Pw)
+        bound = dr.zeros(mi.Float64, Pw)
         for k, parts in frozen.items():
             if parts:
                 scatter_add(bound, parts[0]["err"], parts[0]["point"],

@@ -62,7 +62,7 @@ class CameraPass:
     """Result of :func:`camera_pass`."""
 
     points: list           #: ShadingPoints batches, one per delta depth (may be empty)
-    emitted: "mi.Float"    #: flat RGB image (width*height*3) of seen emitted radiance, before 1/spp
+    emitted: "mi.Float64"  #: flat RGB image (width*height*3) of seen emitted radiance, before 1/spp
     width: int
     height: int
     spp: int
@@ -89,7 +89,7 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     ray, ray_w = sensor.sample_ray(time, sampler.next_1d(), pos_adj, sampler.next_2d())
     throughput = mi.Color3f(ray_w)
     active = mi.Bool(True)
-    emitted = dr.zeros(mi.Float, w * h * 3)
+    emitted = dr.zeros(mi.Float64, w * h * 3)   # (double: see integrators/base.py)
     ctx_delta = mi.BSDFContext()
     ctx_delta.type_mask = mi.BSDFFlags.Delta
     points = []

@@ -186,6 +186,45 @@ def _np3(v, n: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(a, (n, 3))) if n is not None else a
 
 
+def _emitter_key(e, probe: bool) -> tuple:
+    """A key of an emitter that does not depend on the order in which the scene was loaded:
+    kind, id, class, bounding box, surface area, transform, sampling weight; with ``probe``
+    also its radiance at one position / direction (to order emitters of equal geometry)."""
+    def nums(v):
+        return tuple(float(x) for x in np.nan_to_num(np.asarray(v, np.float64).ravel(),
+                                                     posinf=3e38, neginf=-3e38))
+    bb = e.bbox()
+    shape = e.get_shape()
+    key = (_emitter_kind(e), e.id(), e.class_name(), nums(bb.min), nums(bb.max),
+           nums(shape.surface_area()) if shape is not None else (),
+           nums(e.world_transform().matrix), float(e.sampling_weight()))
+    if probe:
+        if shape is not None:
+            ps, _ = e.sample_position(0.0, mi.Point2f(0.5, 0.5))
+            si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
+            si.wi = mi.Vector3f(0, 0, 1)
+            v = e.eval(si)
+        else:
+            it = dr.zeros(mi.Interaction3f)
+            _, v = e.sample_direction(it, mi.Point2f(0.5, 0.5))
+        key += (nums(mi.Color3f(v)),)
+    return key
+
+
+def emitter_order(scene: "mi.Scene") -> list:
+    """Indices into ``scene.emitters()`` in an order that is the same in every process.
+
+    ``mi.load_file`` loads in parallel, so ``scene.emitters()`` comes back in a different
+    order from one process to the next; everything seeded iterates the emitters in this
+    order instead (emitters equal in every key are interchangeable)."""
+    emitters = scene.emitters()
+    keys = [_emitter_key(e, False) for e in emitters]
+    tied = {k for k in keys if keys.count(k) > 1} if len(set(keys)) < len(keys) else set()
+    keys = [k + _emitter_key(e, True)[-1:] if k in tied else k
+            for k, e in zip(keys, emitters)]
+    return sorted(range(len(emitters)), key=lambda i: keys[i])
+
+
 def generate_vpls(scene: "mi.Scene", opts: VPLOptions) -> VPLSet:
     """Convert every emitter of ``scene`` (and, optionally, indirect light) to VPLs."""
     opts.validate()
@@ -209,7 +248,9 @@ def generate_vpls(scene: "mi.Scene", opts: VPLOptions) -> VPLSet:
         parts[kind]["emitter"].append(np.full(m, emitter_index, np.uint32))
         parts[kind]["source"].append(np.full(m, source, np.uint32))
 
-    for ei, e in enumerate(emitters):
+    order = emitter_order(scene)
+    for ei in order:
+        e = emitters[ei]
         ek = _emitter_kind(e)
         if ek == "area":
             n_s = opts.area_vpls
@@ -259,7 +300,7 @@ def generate_vpls(scene: "mi.Scene", opts: VPLOptions) -> VPLSet:
     if opts.indirect_vpls > 0:
         d_min = opts.indirect_clamp * diag
         clamp_g = float(1.0 / d_min**2) if d_min > 0 else float(np.inf)
-        ind = _indirect_vpls(scene, opts, rng)
+        ind = _indirect_vpls(scene, opts, rng, order)
         if ind is not None:
             p, n, I, ems = ind
             add("oriented", p, n, I, 0, SOURCE_INDIRECT, clamp_g)
@@ -277,14 +318,23 @@ def generate_vpls(scene: "mi.Scene", opts: VPLOptions) -> VPLSet:
     return VPLSet(lights=lights, scene_diag=diag, clamp_g=clamp_g, counts=counts)
 
 
-def _indirect_vpls(scene, opts: VPLOptions, rng):
-    """Instant radiosity: trace light paths and deposit a VPL at each non-delta hit."""
+def _indirect_vpls(scene, opts: VPLOptions, rng, order: list):
+    """Instant radiosity: trace light paths and deposit a VPL at each non-delta hit.
+
+    The paths start as in ``scene.sample_emitter_ray`` (an emitter chosen by its sampling
+    weight, then its ``sample_ray``), but the emitter is chosen among the emitters in the
+    process-independent ``order`` (:func:`emitter_order`), so a seed gives the same paths in
+    every process."""
     m = opts.indirect_vpls
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(int(rng.integers(0, 2**31 - 1)), m)
-    ray, flux, _ = scene.sample_emitter_ray(0.0, sampler.next_1d(), sampler.next_2d(),
-                                         sampler.next_2d(), True)
-    flux = mi.Color3f(flux) / m
+    emitters = scene.emitters()
+    dist = mi.DiscreteDistribution(mi.Float([emitters[i].sampling_weight() for i in order]))
+    k, u, pick_w = dist.sample_reuse_pmf(sampler.next_1d())
+    index = dr.gather(mi.UInt32, u32(order), k)
+    emitter = dr.gather(mi.EmitterPtr, scene.emitters_dr(), index)
+    ray, flux = emitter.sample_ray(0.0, u, sampler.next_2d(), sampler.next_2d(), True)
+    flux = mi.Color3f(flux) / pick_w / m
     beta = mi.Float(1.0)  # throughput relative to the emitted flux, for Russian roulette
     active = mi.Bool(True)
     ctx = mi.BSDFContext(mi.TransportMode.Importance)

@@ -236,21 +236,29 @@ def frame_to_world(n):
     return mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=list(n), up=up)
 
 
-def shading_point(bsdf_dict, n, wo, lanes):
-    """Intersect `lanes` identical rays with a unit rectangle (normal n) at the origin."""
+def shading_point(bsdf_dict, n, wo, lanes, spread=0.0, rng=None):
+    """Intersect `lanes` rays along -wo with a unit rectangle (normal n) at the origin; they all
+    hit the origin, or (spread > 0) points spread over the rectangle (textures vary)."""
     scene = mi.load_dict({"type": "scene",
                           "rect": {"type": "rectangle", "to_world": frame_to_world(n),
                                    "bsdf": bsdf_dict}})
     o = np.tile(np.asarray(wo) * 1.0, (lanes, 1))
-    ray = mi.Ray3f(mi.Point3f(v3(o)), v3(-o))
+    if spread > 0:
+        off = rng.uniform(-spread, spread, (lanes, 3))
+        o = o + off - np.outer(off @ np.asarray(n), n)      # offsets in the plane
+    ray = mi.Ray3f(mi.Point3f(v3(o)), v3(-np.tile(np.asarray(wo) * 1.0, (lanes, 1))))
     si = scene.ray_intersect(ray)
     return scene, si
 
 
-def eval_and_bound(bsdf_dict, rng, n, wo, box_kinds, k=16, s=256, box_scale=1.0):
-    """(eval values, bounds) over k boxes x s light samples, one vectorized call each."""
+def eval_and_bound(bsdf_dict, rng, n, wo, box_kinds, k=16, s=256, box_scale=1.0, spread=0.0,
+                   peaks=None):
+    """(eval values, bounds) over k boxes x s light samples, one vectorized call each.
+
+    ``peaks``: directions around which a quarter of the boxes sit (default: the mirror
+    direction of wo); ``spread``: see :func:`shading_point`."""
     lanes = k * s
-    scene, si = shading_point(bsdf_dict, n, wo, lanes)
+    scene, si = shading_point(bsdf_dict, n, wo, lanes, spread, rng)
     assert dr.all(si.is_valid())
     table = B.build_material_table(scene)
     pm = B.point_material(table, si)
@@ -261,10 +269,12 @@ def eval_and_bound(bsdf_dict, rng, n, wo, box_kinds, k=16, s=256, box_scale=1.0)
     bmax = np.stack([boxes[p][1][i] for i, p in enumerate(pick)])
     # a quarter of the boxes sit around the mirror direction of wo (the glossy peak)
     refl = 2 * np.dot(wo, n) * np.asarray(n) - np.asarray(wo)
+    peaks = np.asarray([refl] if peaks is None else peaks, dtype=np.float64)
     m = rng.uniform(0, 1, k) < 0.25
     dist = rng.uniform(0.3, 3, (k, 1))
     half = rng.uniform(0, 0.05, (k, 3)) * dist
-    c = refl[None, :] * dist + rng.normal(0, 0.01, (k, 3)) * dist
+    c = (peaks[rng.integers(0, len(peaks), k)] * dist
+         + rng.normal(0, 0.01, (k, 3)) * dist)
     bmin = np.where(m[:, None], (c - half).astype(np.float32), bmin).astype(np.float64)
     bmax = np.where(m[:, None], (c + half).astype(np.float32), bmax).astype(np.float64)
     y = sample_in_boxes(rng, bmin, bmax, s)
@@ -418,8 +428,8 @@ def test_conductor_and_delta_are_exact_zero():
         assert np.all(val == 0) and np.all(bound == 0) and table.unbounded == []
 
 
-@pytest.mark.parametrize("d", [{"type": "roughdielectric"}, {"type": "principled"},
-                               {"type": "normalmap", "a": {"type": "diffuse"},
+@pytest.mark.parametrize("d", [{"type": "hair"},
+                               {"type": "normalmap", "a": {"type": "hair"},
                                 "normalmap": {"type": "bitmap", "raw": True,
                                               "bitmap": mi.Bitmap(np.tile(np.array(
                                                   [[[0.9, 0.5, 0.6]]], np.float32), (4, 4, 1)))}}])
@@ -428,8 +438,7 @@ def test_unknown_bsdf_is_unbounded(d):
     n, wo = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.6, 0.8])
     val, bound, table, pm, _ = eval_and_bound(d, rng, n, wo, ["general"], k=4, s=64)
     assert np.all(np.isposinf(bound)), "unknown BSDFs must get +inf, never 0"
-    name = mi.load_dict(d).class_name()
-    assert name in table.unbounded
+    assert "Hair" in table.unbounded              # composites report the unbounded leaf
 
 
 def test_point_material_gather_and_lookup():
@@ -441,7 +450,7 @@ def test_point_material_gather_and_lookup():
               for i, r in enumerate(rhos)}
     shapes["s3"] = {"type": "rectangle",
                     "to_world": mi.ScalarTransform4f().translate([9.0, 0, 0]),
-                    "bsdf": {"type": "roughdielectric"}}
+                    "bsdf": {"type": "hair"}}
     scene = mi.load_dict({"type": "scene", **shapes})
     table = B.build_material_table(scene)
     xs = np.array([0.0, 3.0, 6.0, 9.0, 20.0, 3.0])  # last-but-one misses everything

@@ -80,7 +80,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             cam = camera_pass(scene, sensor, int(seed), int(spp), self.max_delta_depth)
             t_cam = _now() - tc
             report("camera pass", 1, 1)
-            image = dr.zeros(mi.Float, cam.width * cam.height * 3)
+            # float64 sums: atomics add a pixel's samples in a different order from run to
+            # run, and float32 sums would differ in their last bits (same seed, same image)
+            image = dr.zeros(mi.Float64, cam.width * cam.height * 3)
             if not self.hide_emitters:
                 image += cam.emitted
             ts = _now()
@@ -98,7 +100,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                     n_points += batch.count
                     report("shading", n_points, n_all)
             t_shade = _now() - ts
-            image = image / spp
+            image = mi.Float(image / spp)
             dr.eval(image)
         self.stats.update({
             "integrator": self.PLUGIN_NAME,

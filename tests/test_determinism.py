@@ -1,0 +1,54 @@
+"""The same seed gives the same VPLs and the same image in every process.
+
+``mi.load_file`` loads in parallel, so ``scene.emitters()`` (and the shapes, and the BSDFs'
+registry ids) come in a different order in each process; nothing seeded may depend on it.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, SCENES, VARIANT
+
+_CHILD = r"""
+import hashlib, json, sys
+import lightcuts_mi, mitsuba as mi, numpy as np
+mi.set_variant(sys.argv[1])
+from lightcuts_mi import scenegen
+from lightcuts_mi.scene_io import load_scene
+scenegen.ensure_for(sys.argv[2])
+out = {}
+for mode in ("none", "spatial"):
+    scene = load_scene(sys.argv[2], res=(32, 24))   # each load: its own emitter order
+    integ = mi.load_dict({"type": "lightcuts", "coherence": mode, "area_vpls": 256,
+                          "indirect_vpls": 1024, "vpl_seed": 7})
+    img = np.array(integ.render(scene, seed=3, spp=1))
+    h = hashlib.sha256()
+    for kind, lights in sorted(integ.vpls(scene).lights.items()):
+        for v in (lights.p, lights.n, lights.intensity, lights.clamp):
+            h.update(np.ascontiguousarray(np.array(v), np.float32).tobytes())
+    out[mode] = {"vpls": h.hexdigest(), "n_vpls": integ.stats["vpls_total"],
+                 "image": hashlib.sha256(np.ascontiguousarray(img).tobytes()).hexdigest()}
+print(json.dumps(out))
+"""
+
+
+def _run(scene):
+    r = subprocess.run([sys.executable, "-c", _CHILD, VARIANT, scene], capture_output=True,
+                       text=True, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("name", ["room.xml", "lights_sphere.xml"])
+def test_same_seed_same_vpls_and_image_in_two_processes(name):
+    """The Room's three emitters come in a different order from one load to the next
+    (measured: 3 loads, 3 orders); each process loads the scene once per mode."""
+    a, b = _run(os.path.join(SCENES, name)), _run(os.path.join(SCENES, name))
+    assert a["none"]["vpls"] == a["spatial"]["vpls"]   # two loads in one process
+    for mode in ("none", "spatial"):
+        assert a[mode]["n_vpls"] == b[mode]["n_vpls"]
+        assert a[mode]["vpls"] == b[mode]["vpls"], f"{name} {mode}: VPLs differ"
+        assert a[mode]["image"] == b[mode]["image"], f"{name} {mode}: images differ"
