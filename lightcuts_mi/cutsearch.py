@@ -32,7 +32,7 @@ import numpy as np
 from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, vec3
 from .bounds import dist2_to_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
-from .shading import ShadingPoints, light_terms
+from .shading import ShadingPoints, exact_sum, light_terms
 from .vpls import PointLights
 
 
@@ -124,14 +124,19 @@ class CutSearch:
         self.error_threshold = float(error_threshold)
         self.max_cut_size = int(max_cut_size)
         self._counters = {"nodes_evaluated": 0, "steps": 0}
-        self._counters.update(shadow_rays=0, shadow_rays_reused=0, limited_points=0)
+        self._counters.update(shadow_rays=0, shadow_rays_reused=0, limited_points=0,
+                              exact_points=0)
 
     @property
     def counters(self) -> dict:
         """nodes_evaluated, shadow_rays, shadow_rays_reused, steps, limited_points (points
-        whose cut reached max_cut_size before every node met the threshold) so far; ray
-        counts are summed per point and added when a search ends."""
-        return dict(self._counters)
+        whose cut reached max_cut_size before every node met the threshold), exact_points
+        (of those, the points of a BSDF without a bound, summed exactly) and
+        unbounded_points (points per BSDF without a bound) so far; ray counts are summed
+        per point and added when a search ends."""
+        out = dict(self._counters)
+        out["unbounded_points"] = dict(out.get("unbounded_points", {}))
+        return out
 
     # ---------------------------------------------------------------- pieces
     def point_data(self, pts: ShadingPoints) -> dict:
@@ -385,9 +390,8 @@ class CutSearch:
             if not again:
                 break
         self._counters["steps"] += steps
-        self._counters["shadow_rays"] += int(dr.sum(rays)[0]) if P else 0
-        self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0]) if P else 0
-        self._counters["limited_points"] += int(dr.count(limited)[0]) if P else 0
+        self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
+        self._counters["limited_points"] += int(dr.count(limited)[0])
         bound = dr.zeros(mi.Float64, Pw)
         cuts = {}
         for k, parts in frozen.items():
@@ -396,8 +400,46 @@ class CutSearch:
             if keep_cuts and parts:
                 live = _concat_many(parts)
                 cuts[k] = live.take(dr.compress(live.err >= 0))
-        radiance, bound, size, rays, nodes = unpad(P, total, bound, size, rays, nodes)
+        radiance, bound, size, rays, nodes, limited = unpad(P, total, bound, size, rays, nodes,
+                                                            limited)
+        if final_check:
+            self._exact_unbounded(pts, pdata, limited, radiance, bound, rays)
+        self._counters["shadow_rays"] += int(dr.sum(rays)[0])
         return CutResult(radiance, bound, size, rays, nodes, cuts, steps)
+
+    def _exact_unbounded(self, pts, pdata, limited, radiance, bound, rays) -> None:
+        """Points whose BSDF has no bound (+inf) and whose cut stopped at ``max_cut_size``:
+        their representatives' estimate has no guarantee at all (a glossy transmission
+        lobe came out 26% dark), so they get the exact sum over all lights instead (their
+        cut covers every light once): the ``vpl`` integrator's answer, at its cost, for
+        these points only. Counted in ``exact_points`` and, per BSDF, in
+        ``unbounded_points``."""
+        unb = pdata["pm"].unbounded
+        if not dr.any(unb):
+            return
+        u = self._counters.setdefault("unbounded_points", {})
+        for name, n in unbounded_names(self.materials, pts.si, unb).items():
+            u[name] = u.get(name, 0) + n
+        idx = dr.compress(unb & limited)
+        if not dr.width(idx):
+            return
+        L, r = exact_sum(self.scene, [t.lights for t in self.trees.values()], pts.take(idx),
+                         self.MAX_LANES)
+        scatter(radiance, L, idx)
+        scatter(bound, 0.0, idx)
+        scatter(rays, dr.gather(mi.UInt32, rays, idx) + r, idx)
+        dr.eval(radiance, bound, rays)
+        self._counters["exact_points"] += dr.width(idx)
+
+
+def unbounded_names(table, si: "mi.SurfaceInteraction3f", mask: "mi.Bool") -> dict:
+    """Points of ``mask`` per name of their (unbounded) BSDF lobe in the material table."""
+    ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.bsdf()), np.int64)
+    lut = np.asarray(table.lut, np.int64)
+    row = np.where(ids < lut.size, lut[np.minimum(ids, lut.size - 1)], 1) * 2 \
+        + (np.asarray(si.wi.z) < 0)
+    row = row[np.asarray(mask, bool)]
+    return {table.lobes[r].name: int(n) for r, n in zip(*np.unique(row, return_counts=True))}
 
 
 def accumulator_width(n: int) -> int:

@@ -128,6 +128,33 @@ def accumulate(target: "mi.Float", pts: ShadingPoints, radiance: "mi.Color3f") -
     _scatter_rgb(target, pts.weight * radiance, pts.pixel)
 
 
+def exact_sum(scene: "mi.Scene", lights: list, pts: ShadingPoints, max_lanes: int):
+    """The exact sum over every light in ``lights`` (a list of :class:`PointLights`) at each
+    point of ``pts``: ``sum_j M_j G_j V_j I_j``, one shadow ray per (point, light) pair, in
+    kernels of at most ``max_lanes`` pairs. Returns the radiance (Color3f per point) and
+    the shadow rays traced per point (UInt32)."""
+    n_pts = pts.count
+    total = dr.zeros(mi.Color3f, n_pts)
+    rays = dr.zeros(mi.UInt32, n_pts)
+    if n_pts == 0:
+        return total, rays
+    for pl in lights:
+        n_l = pl.count
+        chunk = max(1, min(n_l, max_lanes // n_pts))
+        for j0 in range(0, n_l, chunk):
+            c = min(chunk, n_l - j0)
+            k = dr.arange(mi.UInt32, n_pts * c)
+            pidx = k // c
+            j = dr.opaque(mi.UInt32, j0) + k % c  # opaque: one kernel for all chunks
+            mg, ray, active = light_terms(pts, pidx, pl, j)
+            visible = active & ~scene.ray_test(ray, active)
+            L = dr.select(visible, mg * dr.gather(mi.Color3f, pl.intensity, j), 0.0)
+            total += dr.block_reduce(dr.ReduceOp.Add, L, c)
+            rays += dr.block_reduce(dr.ReduceOp.Add, mi.UInt32(active), c)
+            dr.eval(total, rays)
+    return total, rays
+
+
 def light_terms(pts: ShadingPoints, pidx: "mi.UInt32", lights: PointLights, j: "mi.UInt32",
                 active=True):
     """Unshadowed ``M * G`` of light ``j`` at shading point ``pidx`` and its shadow ray.

@@ -92,7 +92,10 @@ share work (:mod:`lightcuts_mi.coherence`).
 
 After a render, ``integrator.stats`` holds the ``vpl`` statistics plus ``tree_build_s``,
 ``avg_cut_size``, ``max_cut_size_seen``, ``nodes_evaluated``, ``shadow_rays``,
-``shadow_rays_reused``, ``wavefront_steps``, ``cut_limited_points``, ``unbounded_bsdfs`` and
+``shadow_rays_reused``, ``wavefront_steps``, ``cut_limited_points``, ``unbounded_bsdfs``,
+``unbounded_points`` (shading points per BSDF lobe without an error bound),
+``exact_points`` (those of them whose cut reached ``max_cut_size``: summed exactly over all
+VPLs instead, so that no point is left with an unbounded error) and
 the times per phase; with ``spatial``, ``stats["spatial"]``: grid, clusters, points per
 cluster, nodes and rays of the representatives (common cuts), the singletons and the
 members, nodes saved against searches from
@@ -168,14 +171,6 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                     scene_diag=vpls.scene_diag, seed=self.vpl_options.vpl_seed)
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.materials = build_material_table(scene)
-        if self.materials.unbounded:
-            import warnings
-
-            warnings.warn("lightcuts: no error bound is known for the BSDF(s) "
-                          + ", ".join(sorted(set(self.materials.unbounded)))
-                          + "; their points are refined down to single lights (exact, but as "
-                          "slow as the vpl integrator, up to max_cut_size)")
-
 
     # --------------------------------------------------------------- shading
     def points_per_batch(self, vpls: VPLSet) -> int:
@@ -238,6 +233,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
+            "unbounded_points": c["unbounded_points"],
+            "exact_points": c["exact_points"],
         })
         if isinstance(self.strategy, SpatialCoherence):
             st = dict(self.strategy.stats)
@@ -245,11 +242,22 @@ class LightcutsIntegrator(ManyLightIntegrator):
             self.stats["spatial"] = st
         elif self.strategy is not None:
             self.stats[self.coherence] = dict(self.strategy.stats)
-        limited = c["limited_points"] / max(self._points, 1)
+        if c["unbounded_points"]:
+            import warnings
+
+            seen = ", ".join(f"{name} ({n:,} points)" for name, n in
+                             sorted(c["unbounded_points"].items()))
+            warnings.warn(f"lightcuts: no error bound is known for the BSDF(s) {seen}: their "
+                          "points are refined down to single lights, and the "
+                          f"{c['exact_points']:,} whose cut reached max_cut_size="
+                          f"{self.max_cut_size} are summed exactly over all VPLs (as slow as "
+                          "the vpl integrator there)")
+        limited = (c["limited_points"] - c["exact_points"]) / max(self._points, 1)
         if limited > self.LIMITED_WARN:
             import warnings
 
-            warnings.warn(f"lightcuts: {c['limited_points']:,} of {self._points:,} shading points "
+            warnings.warn(f"lightcuts: {c['limited_points'] - c['exact_points']:,} of "
+                          f"{self._points:,} shading points "
                           f"({limited:.1%}) reached max_cut_size={self.max_cut_size} before their "
                           f"cut met error_threshold={self.error_threshold}: their error is not "
                           "bounded by the threshold there; raise max_cut_size")

@@ -59,7 +59,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from ..shading import ShadingPoints, light_terms
+from ..shading import ShadingPoints, exact_sum
 from ..vpls import VPLSet
 from .base import ManyLightIntegrator
 
@@ -79,23 +79,8 @@ class VPLIntegrator(ManyLightIntegrator):
         return max(1, self.batch_size // min(self.LIGHTS_PER_CHUNK, max(vpls.total, 1)))
 
     def shade_points(self, scene, vpls: VPLSet, pts: ShadingPoints) -> "mi.Color3f":
-        n_pts = pts.count
-        total = dr.zeros(mi.Color3f, n_pts)
-        for lights in vpls.lights.values():
-            n_l = lights.count
-            chunk = max(1, min(n_l, self.batch_size // n_pts))
-            for j0 in range(0, n_l, chunk):
-                c = min(chunk, n_l - j0)
-                k = dr.arange(mi.UInt32, n_pts * c)
-                pidx = k // c
-                j = dr.opaque(mi.UInt32, j0) + k % c  # opaque: one kernel for all chunks
-                mg, ray, active = light_terms(pts, pidx, lights, j)
-                visible = active & ~scene.ray_test(ray, active)
-                I = dr.gather(mi.Color3f, lights.intensity, j)
-                L = dr.select(visible, mg * I, 0.0)
-                total += dr.block_reduce(dr.ReduceOp.Add, L, c)
-                self._rays += int(dr.count(active)[0])
-                dr.eval(total)
+        total, rays = exact_sum(scene, list(vpls.lights.values()), pts, self.batch_size)
+        self._rays += int(dr.sum(rays)[0])
         return total
 
 
