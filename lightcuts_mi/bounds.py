@@ -62,17 +62,53 @@ flipped to the side of ``wo`` for two-sided materials) bounding ``cos_o`` at the
   ``u = 2a^2 - 1``, so the sup is at ``u = max(u_min, 2a^2 - 1)`` (only ``a <= 1/sqrt 2`` peaks at the
   normal).  Anisotropic ``D(H) <= (a_max/a_min) D_iso(a_max, theta)`` for both distributions.
   The lobe is multiplied by ``[c_up > 0]`` (Mitsuba requires ``cos_o > 0``) and by 1.001.
-* ``conductor``, ``dielectric``, ``thindielectric``, ``null`` and any BSDF whose flags hold no
-  diffuse or glossy lobe: ``M = 0`` exactly (delta lobes evaluate to 0 for point lights).
+* ``conductor``, ``dielectric``, ``thindielectric`` (3.9: Null | DeltaReflection), ``null`` and any
+  BSDF whose flags hold no diffuse or glossy lobe: ``M = 0`` exactly (delta lobes evaluate to 0
+  for point lights).
 * one-sided BSDFs seen from the back (``cos_i <= 0``): 0 exactly (all families above require
   ``cos_i > 0``); ``twosided``: each side is classified separately and ``n'`` is flipped.
+* ``pplastic`` (RGB mode): ``(1-F(cos_i))(1-F(cos_o)) rho/pi cos_o`` + ``S F D G/(4 cos_i)``: the
+  diffuse part is measured like ``plastic`` with ``tau = 1`` (``F(cos_o) >= F(1)``), the lobe is
+  the roughplastic one (dielectric F of ``eta``; a textured eta gives ``F <= 1``).
+* ``roughdielectric``: both sides are lit.  Reflection: the microfacet lobe above (Fresnel of
+  ``eta`` seen from outside; from inside ``F <= 1``, total internal reflection).  Transmission
+  (light on the other side, ``c_dn = box_cos_bound(box, -n') > 0``): Mitsuba evaluates
+  ``(1-F) D(m) G |wi.m||wo.m| / (|cos_i| (wi.m + e wo.m)^2)`` with ``e`` the relative eta of the
+  camera side (``eta`` or ``1/eta``; the radiance-mode ``1/e^2`` cancels the ``e^2``) and
+  ``m = h/|h|``, ``h = wi + e wo`` (flipped to the normal's side).  Then ``wi.m + e wo.m = |h|``,
+  ``|wi.m||wo.m| <= 1``, ``1 - F <= 1``, ``G <= G1(wi)``: value ``<= S_t G1/|cos_i| D(m)/|h|^2``.
+  With the light cone ``(c, theta_l)``, ``h`` lies in the ball ``B(wi + e c, e r)``, so ``m`` is
+  within ``asin(e r/|s0|)`` of ``s0 = wi + e c`` (the angle to the normal *line* is used: ``m`` is
+  flipped), bounding ``D`` as above, and ``|h| >= max(|s0| - e r, |1 - e|)`` (triangle
+  inequality; exact at the refraction peak ``wi = n``, ``m = n``).  ``e -> 1`` is a delta peak:
+  the bound grows like ``1/(e-1)^2``, as the lobe does.
+* ``mask``: ``opacity * nested`` (the pass-through is a delta transmission: 0).  ``blendbsdf``:
+  ``(1-w) A + w B``.  The diffuse part is measured through the composite (so textured weights
+  are exact) with ``tau = max(tau_A, tau_B)``; each nested microfacet lobe is scaled by the
+  weight's upper bound (constant: exact; texture: its ``max()`` for bitmaps, else 1).  Rows
+  hold up to two reflection lobes and one transmission lobe (a :class:`PointMaterialExt`);
+  identical constant lobes are summed; more lobes, or parts in different bump frames:
+  unbounded.  Composites nest recursively (``mask(twosided(...))``, blend of blend, ...).
+* ``bumpmap`` / ``normalmap``: Mitsuba evaluates the nested BSDF in a perturbed frame ``n_p``
+  times a shadowing term ``<= 1``, and 0 unless ``wo`` is on the same side in both frames.  Per
+  point we recompute ``n_p`` as Mitsuba 3.9's ``frame()`` does (normal map: ``2 t - 1``; bump
+  map: the height gradient; ``flip_invalid_normals = true``, the default, mirrors it to the side
+  of ``wi``), and bound the nested recipe with ``n' = +-n_p``: ``cos_o`` w.r.t. ``n_p``, the
+  half-vector cones around ``n_p``, ``G1`` at ``wi.n_p`` with ``min(alpha)`` (the tangent frame is
+  not reconstructed; ``G1/cos`` decreases with roughness).  The diffuse probe is sent along
+  ``+-n_p`` and divided by the shadowing term there.  Behind ``twosided`` the nested BSDF sees
+  ``wi.z`` mirrored: ``n_p`` is computed for the mirrored ``wi`` and mirrored back.  Lanes where
+  ``wi`` changes side in the perturbed frame or ``n_p.z <= 1e-4``: unbounded.
+* scenes whose table needs none of the extended slots (no second / transmission lobe, no bump)
+  keep the plain :class:`PointMaterial` and the original kernels.
 
-Fallback rule: any other BSDF (unknown class, transmission lobes, a nested ``twosided``) gets
-``+inf`` -- the cut search then refines it to exact leaves -- and its class name is recorded in
-``MaterialTable.unbounded`` so the integrator can warn.  Exception: a BSDF whose flags hold only
+Fallback rule: any other BSDF (unknown class, e.g. ``hair``, ``principled``, ``principledthin``,
+``measured``) gets ``+inf`` -- the cut search then refines it to exact leaves -- and its class name
+(the innermost unbounded one for composites) is recorded in ``MaterialTable.unbounded`` so the
+integrator can warn.  Exception: a BSDF whose flags hold only
 diffuse reflection is bounded like ``diffuse`` (measured ``k``, ``tau = 1``) *if* it passes a
-Lambertian check at table build time (4096 random uv/wi/wo: ``eval <= k cos_o``); otherwise (e.g.
-``normalmap``/``bumpmap`` that tilt the frame) it is unbounded too.  Never a silent zero: points
+Lambertian check at table build time (4096 random uv/wi/wo: ``eval <= k cos_o``); otherwise it
+is unbounded too.  Never a silent zero: points
 whose BSDF id is not in the table are unbounded; only points with no surface (id 0) or inactive
 lanes get 0.  Textured ``alpha``/``specular_reflectance`` are evaluated per shading point with the
 texture itself (exact, so no conservative guess is needed).
@@ -255,6 +291,7 @@ class _Lobe:
     tau: float = 1.0
     specs: list = field(default_factory=list)
     bump: Any = None                   # BumpMap / NormalMap whose perturbed frame the row uses
+    mirror: bool = False               # bump reached through twosided's back (wi.z mirrored)
     name: str = ""
 
     def _slot(self, trans: bool, i: int):
@@ -296,7 +333,7 @@ class MaterialTable:
     extended: bool = False             # second lobe / transmission / bump rows present
     slots: list = field(default_factory=list)     # [slot 1, slot 2] dicts of arrays
     textured_slots: list = field(default_factory=list)   # (row, slot, _Spec) textured
-    bumps: list = field(default_factory=list)     # (table entry i, BumpMap/NormalMap object)
+    bumps: list = field(default_factory=list)     # (row, BumpMap/NormalMap, mirrored)
 
 
 def _distribution(bsdf) -> int:
@@ -386,7 +423,7 @@ def _const_weight(tex_or_value, default: float) -> tuple[float, float]:
 def _scaled(lb: _Lobe, s: float) -> _Lobe:
     return _Lobe(kind=lb.kind, has_diffuse=lb.has_diffuse, tau=lb.tau,
                  specs=[_Spec(**{**p.__dict__, "scale": p.scale * s}) for p in lb.specs],
-                 bump=lb.bump, name=lb.name)
+                 bump=lb.bump, mirror=lb.mirror, name=lb.name)
 
 
 def _combine(parts, name: str) -> _Lobe:
@@ -396,13 +433,13 @@ def _combine(parts, name: str) -> _Lobe:
         return _Lobe(kind="unbounded", name=name)
     if not parts:
         return _Lobe(kind="zero", name=name)
-    bumps = {id(lb.bump) if lb.bump is not None else None for lb, _ in parts}
+    bumps = {(id(lb.bump), lb.mirror) if lb.bump is not None else None for lb, _ in parts}
     if len(bumps) > 1:                            # two different shading frames: not supported
         return _Lobe(kind="unbounded", name=name)
     diff = [lb for lb, _ in parts if lb.has_diffuse]
     out = _Lobe(kind="bounded", has_diffuse=bool(diff),
                 tau=max([lb.tau for lb in diff], default=1.0), bump=parts[0][0].bump,
-                name=name)
+                mirror=parts[0][0].mirror, name=name)
     for lb, w in parts:
         out.specs += _scaled(lb, w).specs
     return out
@@ -463,7 +500,11 @@ def _classify_raw(bsdf, depth: int) -> tuple[_Lobe, _Lobe]:
         b1 = ch.get("brdf_1", b0)
         if b0 is None:
             return unb, unb
-        return _classify(b0, depth + 1)[0], _classify(b1, depth + 1)[0]
+        front, back = _classify(b0, depth + 1)[0], _classify(b1, depth + 1)[0]
+        if back.kind == "bounded" and back.bump is not None:
+            back = _scaled(back, 1.0)
+            back.mirror = True
+        return front, back
     if cname == "MaskBSDF":
         nested = ch.get("nested_bsdf")
         if nested is None:
@@ -598,12 +639,9 @@ def build_material_table(scene: mi.Scene) -> MaterialTable:
     for bid, b in sorted(bsdfs.items()):
         front, back = _classify(b)
         lut[bid] = len(names)
-        bump = {id(lb.bump): lb.bump for lb in (front, back) if lb.kind == "bounded"
-                and lb.bump is not None}
-        if len(bump) > 1:                          # front and back in different frames
-            front = back = _Lobe(kind="unbounded", name=b.class_name())
-        elif bump:
-            bumps.append((len(names), next(iter(bump.values()))))
+        for side, lb in enumerate((front, back)):
+            if lb.kind == "bounded" and lb.bump is not None:
+                bumps.append((2 * len(names) + side, lb.bump, lb.mirror))
         names.append(b.class_name())
         lobes += [front, back]
         for lb in (front, back):
@@ -799,9 +837,16 @@ def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
     # bump / normal maps: the perturbed normal (local), wi in that frame, the diffuse probe
     n_loc = mi.Vector3f(0, 0, 1)
     bumped = mi.Bool(False)
-    for i, bump in table.bumps:
-        m = active & (ent == i)
-        n_loc = dr.select(m, _perturbed_normal(bump, si, m), n_loc)
+    for r, bump, mirror in table.bumps:
+        m = active & (row == r)
+        if mirror:        # twosided's back: the nested BSDF sees wi.z (and wo.z) mirrored
+            sim = mi.SurfaceInteraction3f(si)
+            sim.wi = mi.Vector3f(si.wi.x, si.wi.y, -si.wi.z)
+            nm = _perturbed_normal(bump, sim, m)
+            nm = mi.Vector3f(-nm.x, -nm.y, nm.z)     # ne = sign * n = mirror(n')
+        else:
+            nm = _perturbed_normal(bump, si, m)
+        n_loc = dr.select(m, nm, n_loc)
         bumped |= m
     wo_probe = n_loc * sign
     if table.bumps:

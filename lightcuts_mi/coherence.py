@@ -86,6 +86,7 @@ class SpatialOptions:
     adjust_visibility: bool = False  #: measured slower on every scene tried (module doc)
     adjust_geometry: bool = False
     common_cut_relax: float = 1.0  #: threshold multiplier of the common-cut search
+    coarsen: bool = True           #: members merge start-cut siblings their bounds allow
 
     def validate(self) -> None:
         if self.grid_k < 0:
@@ -232,6 +233,7 @@ class SpatialCoherence:
     """
 
     OVER_CUT_STRIDE = 16
+    COARSEN_LEVELS = 8   #: merge rounds of a member's start cut (one tree level each)
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int):
@@ -248,7 +250,8 @@ class SpatialCoherence:
                       "rep_nodes": 0, "rep_rays": 0, "member_nodes": 0, "member_rays": 0,
                       "singleton_nodes": 0, "singleton_rays": 0,
                       "nodes_saved": 0, "over_cut_events": 0, "over_cut_nodes": 0,
-                      "over_cut_sampled_points": 0, "time_common_cuts_s": 0.0}
+                      "over_cut_sampled_points": 0, "coarsened_nodes": 0,
+                      "time_common_cuts_s": 0.0}
 
     @property
     def exact_common_cuts(self) -> bool:
@@ -288,6 +291,7 @@ class SpatialCoherence:
                         "nodes": dr.zeros(mi.UInt32, n)}
         n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
         parts = {k: ([], []) for k in s.trees}
+        self._rep_total = np.zeros(multi.size)   # the total a member's coarsening expects
         exact = self.exact_common_cuts
         roots = np.concatenate([cl.rep[multi], singles]) if exact else cl.rep[multi]
         for a in range(0, roots.size, self.batch_points):
@@ -301,6 +305,7 @@ class SpatialCoherence:
                     cell = (vec3(mi.Point3f, lo), vec3(mi.Point3f, hi))
             res = s.search(pts.take(u32(r)), keep_cuts=True, probe=probe, cell=cell,
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
+            self._rep_total[a:a + m.size] = np.asarray(res.radiance_mean())[:m.size]
             if exact:
                 self._put(pos[r], res)
                 self._rep_share(res, m.size, r.size)
@@ -323,13 +328,20 @@ class SpatialCoherence:
             if not rp:
                 continue
             rp, nd = np.concatenate(rp), np.concatenate(nd)
-            o2 = np.argsort(rp, kind="stable")
+            # per cluster in depth-first order: siblings adjacent (see _coarsen)
+            o2 = np.lexsort((self._preorder(k)[nd], rp))
             cnt = np.bincount(rp, minlength=multi.size)
             # CSR: offsets on the host (per cluster), the nodes on the device
             self._cuts[k] = (np.concatenate([[0], np.cumsum(cnt)]), u32(nd[o2]))
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
+
+    def _preorder(self, kind: str) -> np.ndarray:
+        cache = self.__dict__.setdefault("_pre", {})
+        if kind not in cache:
+            cache[kind] = self.search.trees[kind].host.preorder()
+        return cache[kind]
 
     def _put(self, positions: np.ndarray, res) -> None:
         idx = u32(positions)
@@ -347,10 +359,13 @@ class SpatialCoherence:
         st["singleton_nodes"] += int(nodes[n_reps:n].sum())
         st["singleton_rays"] += int(rays[n_reps:n].sum())
 
-    def _start(self, clusters: np.ndarray) -> dict:
-        """Start entries of a batch of members: the common cut of each one's cluster."""
+    def _start(self, clusters: np.ndarray, mpts: ShadingPoints) -> dict:
+        """Start entries of a batch of members: the common cut of each one's cluster,
+        coarsened where the member's own bounds allow (:meth:`_coarsen`)."""
         s = self.search
         local = self._local[clusters]
+        expect = from_numpy(mi.Float, self._rep_total[local].astype(np.float32))
+        pdata = s.point_data(mpts) if self.opts.coarsen else None
         start = {}
         for kind in s.trees:
             off, nodes = self._cuts[kind]   # every common cut covers every tree
@@ -367,9 +382,53 @@ class SpatialCoherence:
             at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
             start[kind] = (rank, dr.gather(mi.UInt32, nodes, at))
             dr.eval(start[kind])
+            if self.opts.coarsen:
+                start[kind] = self._coarsen(s.trees[kind], pdata, *start[kind], expect)
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
-            self.stats["nodes_saved"] += int(np.maximum(c - 1, 0).sum())
+            self.stats["nodes_saved"] += max(dr.width(start[kind][0]) - mpts.count, 0)
         return start
+
+    def _coarsen(self, tree, pdata: dict, point, node, expect):
+        """A member's start cut, coarsened before any ray is traced: two sibling nodes
+        whose parent's bound at the member is within the threshold of ``expect`` (the
+        representative's total, the member's best guess of its own) are replaced by the
+        parent, level by level (a common cut can be far finer than a member needs: a
+        representative near a light refines what a member farther away does not).
+
+        The entries are in depth-first order per member (the common cuts are sorted so),
+        so siblings are adjacent and a merge keeps the order. A wrong guess costs time,
+        never accuracy: the member's search then refines the parent again."""
+        eps = dr.opaque(mi.Float, self.search.error_threshold)
+        for _ in range(self.COARSEN_LEVELS):
+            n = dr.width(node)
+            if n < 2:
+                break
+            i = dr.arange(mi.UInt32, n - 1)
+            a, b = dr.gather(mi.UInt32, node, i), dr.gather(mi.UInt32, node, i + 1)
+            pt = dr.gather(mi.UInt32, point, i)
+            par = dr.gather(mi.UInt32, tree.parent, a)
+            pair = (pt == dr.gather(mi.UInt32, point, i + 1)) & (a != tree.root) & \
+                (dr.gather(mi.UInt32, tree.parent, b) == par) & \
+                (dr.gather(mi.UInt32, tree.left, par) == a)
+            cand = dr.compress(pair)
+            if not dr.width(cand):
+                break
+            cp, cpar = dr.gather(mi.UInt32, pt, cand), dr.gather(mi.UInt32, par, cand)
+            ok = self.search.bound(tree, pdata, cp, cpar) <= \
+                eps * dr.gather(mi.Float, expect, cp)
+            merge = dr.gather(mi.UInt32, cand, dr.compress(ok))
+            m = dr.width(merge)
+            if not m:
+                break
+            self.stats["coarsened_nodes"] += m
+            node = mi.UInt32(node)
+            scatter(node, dr.gather(mi.UInt32, cpar, dr.compress(ok)), merge)
+            keep = dr.full(mi.Bool, True, n)
+            scatter(keep, False, merge + 1)
+            idx = dr.compress(keep)
+            point, node = dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, node, idx)
+            dr.eval(point, node)
+        return point, node
 
     def shade(self, pts: ShadingPoints):
         """Results for the next batch of the sorted points: the members' searches from
@@ -382,7 +441,7 @@ class SpatialCoherence:
         todo = np.flatnonzero(~self._done[a:a + pts.count])
         if todo.size:
             mpts = pts.take(u32(todo))
-            start = self._start(self._cluster[a:a + pts.count][todo])
+            start = self._start(self._cluster[a:a + pts.count][todo], mpts)
             n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
             res = s.search(mpts, start=start)
             st["member_nodes"] += s.counters["nodes_evaluated"] - n0

@@ -115,14 +115,21 @@ class CutSearch:
 
     MAX_LANES = 1 << 22  #: entries evaluated by one kernel at most
 
+    ERROR_BOUNDS = ("node", "total")
+    MIN_SCALE = 1e-6  #: lowest node threshold (relative) of error_bound="total"
+
     def __init__(self, scene: "mi.Scene", trees: dict, materials, error_threshold: float,
-                 max_cut_size: int):
+                 max_cut_size: int, error_bound: str = "node"):
         self.scene = scene
         self.trees = trees
         self.materials = materials
         self.glossy = has_glossy(materials)
         self.error_threshold = float(error_threshold)
         self.max_cut_size = int(max_cut_size)
+        if error_bound not in self.ERROR_BOUNDS:
+            raise ValueError(f"parameter 'error_bound': unknown value {error_bound!r}; "
+                             f"accepted: {', '.join(self.ERROR_BOUNDS)}")
+        self.error_bound = error_bound
         self._counters = {"nodes_evaluated": 0, "steps": 0}
         self._counters.update(shadow_rays=0, shadow_rays_reused=0, limited_points=0,
                               exact_points=0)
@@ -232,6 +239,15 @@ class CutSearch:
             out[kind] = (dr.arange(mi.UInt32, n_points), dr.full(mi.UInt32, tree.root, n_points))
         return out
 
+    @staticmethod
+    def _cutoff(eps, total, scale) -> "mi.Float":
+        """Per point, the bound above which a node is refined: ``eps`` times the point's
+        total (Walter's rule), times the point's ``scale`` (1, but lowered round by round
+        by ``error_bound="total"``, see :meth:`search`)."""
+        # (a total of ~0 can come out a hair below 0 in floating point: a negative cutoff
+        # would make the leaves, whose bound is 0, candidates for refinement)
+        return eps * dr.maximum(mi.Float(_mean(total)), 0.0) * scale
+
     # ---------------------------------------------------------------- search
     def search(self, pts: ShadingPoints, start: dict | None = None, keep_cuts: bool = False,
                probe: ShadingPoints | None = None, cell=None,
@@ -251,6 +267,13 @@ class CutSearch:
         under Walter's stopping rule, at a cost proportional to the nodes evaluated rather
         than to (steps x cut size). A point whose candidates did not all fit in
         ``max_cut_size`` refines its largest-bound entries that fit and is then final.
+
+        ``error_bound="total"`` (a per-pixel guarantee): at the end of a round, a point
+        whose cut's bounds sum to more than ``eps`` times its total lowers its own node
+        threshold, by about the ratio of the two (between 1/16 and 0.9 a round), and its
+        entries are checked again; the rounds go on until every point's sum is within
+        ``eps`` (bounds of children sum to at most their parent's, leaves are 0, so the
+        sum falls as the cut is refined) or its cut is at ``max_cut_size``.
         """
         P = pts.count
         if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
@@ -267,6 +290,7 @@ class CutSearch:
         # its last bits from one run to the next (a float64 sum rounds back to the same
         # float32 total: the same seed gives the same image)
         total = dr.zeros(mi.Color3d, Pw)
+        scale = dr.full(mi.Float, 1.0, Pw)  # of the node threshold (error_bound="total")
         size = dr.zeros(mi.UInt32, Pw)
         limited = dr.zeros(mi.Bool, Pw)
         frozen = {k: [] for k in start}   # parts checked at the end of a round
@@ -286,10 +310,10 @@ class CutSearch:
         steps = 0
         while True:
             while any(e.count for e in front.values()):
-                tot = mi.Float(_mean(total))
+                cut = self._cutoff(eps, total, scale)
                 cand, max_err, n_cand = {}, dr.zeros(mi.Float, Pw), dr.zeros(mi.UInt32, Pw)
                 for k, e in front.items():
-                    c = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
+                    c = (e.err > dr.gather(mi.Float, cut, e.point)) & \
                         ~dr.gather(mi.Bool, limited, e.point)
                     cand[k] = c
                     dr.scatter_reduce(dr.ReduceOp.Max, max_err, e.err, e.point, c)
@@ -368,12 +392,28 @@ class CutSearch:
             # frontier and are marked refined in place (err < 0).
             tot = mi.Float(_mean(total))
             fell = tot < checked
-            again = False
+            if self.error_bound == "total":
+                # the sum of the bounds above eps * total: a lower node threshold for the
+                # point, about in the ratio of the sums (bounds shrink with the threshold)
+                bsum = mi.Float(_bound_sum(frozen, Pw))
+                over = (bsum > eps * tot) & ~limited & (size < max_cut)
+                # a floor: far below it, bounds are denormal floats that some kernels
+                # flush to zero; a point still over there has no guarantee (limited)
+                limited |= over & (scale <= self.MIN_SCALE)
+                over &= scale > self.MIN_SCALE
+                ratio = eps * tot / bsum
+                scale = dr.select(over, dr.maximum(scale * dr.clip(0.9 * ratio, 1.0 / 16, 0.9),
+                                                   self.MIN_SCALE), scale)
+                fell |= over
+            cut = self._cutoff(eps, total, scale)
+            # (total: a point still over with no node above its lowered cutoff lowers it
+            # again in the next round, down to MIN_SCALE)
+            again = self.error_bound == "total" and bool(dr.any(over))
             for k in frozen:
                 back = []
                 last = len(frozen[k]) - 1
                 for i, e in enumerate(frozen[k]):
-                    viol = (e.err > eps * dr.gather(mi.Float, tot, e.point)) & \
+                    viol = (e.err > dr.gather(mi.Float, cut, e.point)) & \
                         ~dr.gather(mi.Bool, limited, e.point) & \
                         (dr.gather(mi.UInt32, size, e.point) < max_cut)
                     if not (merged[k] and i == last):
@@ -392,11 +432,9 @@ class CutSearch:
         self._counters["steps"] += steps
         self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
         self._counters["limited_points"] += int(dr.count(limited)[0])
-        bound = dr.zeros(mi.Float64, Pw)
+        bound = _bound_sum(frozen, Pw)
         cuts = {}
         for k, parts in frozen.items():
-            for e in parts:
-                scatter_add(bound, e.err, e.point, e.err >= 0)
             if keep_cuts and parts:
                 live = _concat_many(parts)
                 cuts[k] = live.take(dr.compress(live.err >= 0))
@@ -467,6 +505,16 @@ def _add3(target, value: "mi.Color3f", index) -> None:
     T = type(target[0])
     for c in range(3):
         scatter_add(target[c], T(value[c]), index)
+
+
+def _bound_sum(frozen: dict, width: int) -> "mi.Float64":
+    """Per point, the sum of the bounds of its cut (the frozen entries not refined since,
+    err >= 0), in double precision."""
+    out = dr.zeros(mi.Float64, width)
+    for parts in frozen.values():
+        for e in parts:
+            scatter_add(out, e.err, e.point, e.err >= 0)
+    return out
 
 
 def _concat_many(parts: list):

@@ -63,6 +63,7 @@ def random_pplastic(rng, alpha, dist, eta):
 
 LEAVES = ["diffuse", "diffuse_tex", "plastic", "roughplastic", "roughconductor",
           "roughconductor_tex", "roughdielectric", "pplastic", "conductor"]
+OPAQUE = [f for f in LEAVES if f != "roughdielectric"]       # twosided forbids transmission
 
 
 def random_leaf(rng, alpha, dist, eta, leaves=LEAVES):
@@ -86,25 +87,29 @@ def random_composite(family, rng, alpha, dist, eta):
     if family == "mask":
         inner = leaf()
         if rng.uniform() < 0.4:
-            inner = {"type": "twosided", "inner": inner}
+            inner = {"type": "twosided", "inner": random_leaf(rng, alpha, dist, eta, OPAQUE)}
         return {"type": "mask", "opacity": weight_param(rng), "inner": inner}
     if family == "blend":
-        return {"type": "blendbsdf", "weight": weight_param(rng), "a": leaf(), "b": leaf()}
+        # (at most 2 reflection lobes and 1 transmission lobe: the table's slots)
+        return {"type": "blendbsdf", "weight": weight_param(rng), "a": leaf(),
+                "b": random_leaf(rng, alpha, dist, eta, OPAQUE)}
     if family == "blend_nested":          # blend of blend / mask / twosided
-        a = {"type": "blendbsdf", "weight": weight_param(rng), "a": leaf(), "b": leaf()}
+        a = {"type": "blendbsdf", "weight": weight_param(rng), "a": leaf(),
+             "b": random_leaf(rng, alpha, dist, eta, ["diffuse", "diffuse_tex", "conductor"])}
         b = {"type": "mask", "opacity": weight_param(rng),
              "inner": {"type": "twosided", "inner": random_leaf(
                  rng, alpha, dist, eta, ["diffuse", "roughplastic", "roughconductor"])}}
         return {"type": "blendbsdf", "weight": weight_param(rng), "a": a, "b": b}
     if family in ("normalmap", "bumpmap"):
-        inner = leaf()
+        ts = rng.uniform() < 0.5              # the usual order: twosided outside
+        inner = random_leaf(rng, alpha, dist, eta, OPAQUE) if ts else leaf()
         if family == "normalmap":
             d = {"type": "normalmap", "inner": inner,
                  "normalmap": {"type": "bitmap", "raw": True, "bitmap": random_normalmap(rng)}}
         else:
             d = {"type": "bumpmap", "inner": inner, "scale": float(rng.uniform(0.05, 1.0)),
                  "tex": {"type": "bitmap", "raw": True, "bitmap": bitmap(rng, 1)}}
-        if rng.uniform() < 0.5:           # the usual order: twosided outside
+        if ts:
             d = {"type": "twosided", "inner": d}
         return d
     raise AssertionError(family)
@@ -198,7 +203,7 @@ def test_thindielectric_and_delta_composites_are_zero():
               {"type": "mask", "opacity": 0.3, "m": {"type": "conductor"}},
               {"type": "blendbsdf", "weight": 0.4, "a": {"type": "dielectric"},
                "b": {"type": "thindielectric"}},
-              {"type": "twosided", "m": {"type": "mask", "m": {"type": "conductor"}}}):
+              {"type": "mask", "m": {"type": "twosided", "m": {"type": "conductor"}}}):
         val, bound, table, _, _ = eval_and_bound(d, rng, n, wo, ["general"], k=4, s=64)
         assert np.all(val == 0) and np.all(bound == 0) and table.unbounded == []
 
@@ -211,7 +216,8 @@ def test_thindielectric_and_delta_composites_are_zero():
     {"type": "twosided", "m": {"type": "bumpmap", "m": {"type": "roughplastic"},
                                "t": {"type": "checkerboard"}}},
     {"type": "mask", "m": {"type": "twosided", "m": {"type": "diffuse"}}},
-    {"type": "blendbsdf", "a": {"type": "twosided", "m": {"type": "roughconductor"}},
+    {"type": "blendbsdf", "weight": 0.5,
+     "a": {"type": "twosided", "m": {"type": "roughconductor"}},
      "b": {"type": "twosided", "m": {"type": "plastic"}}},
 ])
 def test_table_no_longer_unbounded(d):

@@ -163,3 +163,44 @@ def test_points_at_max_cut_size_are_counted_and_warned_about(coherence):
         full.render(scene, seed=0, spp=1)
     # points on the light's own plane reach any max_cut_size (their bound is infinite)
     assert full.stats["cut_limited_points"] < 0.1 * 16 * 16
+
+
+@pytest.mark.parametrize("name", ["cbox_area.xml", "glossy_delta.xml", "courtyard.xml"])
+def test_total_error_bound_holds_per_point_and_per_pixel(name):
+    """error_bound="total": every point whose cut did not stop at max_cut_size has its
+    cut's bounds summing to at most error_threshold times its total, and the pixels are
+    within the threshold of the brute-force sum (the node rule gives no such guarantee)."""
+    from lightcuts_mi.shading import camera_pass
+
+    scene = load_scene(os.path.join(SCENES, name), res=(24, 18))
+    params = dict(area_vpls=512, env_vpls=256, indirect_vpls=1024, max_cut_size=4000)
+    integ = mi.load_dict({"type": "lightcuts", "error_bound": "total", **params})
+    vpls = integ.vpls(scene)
+    cam = camera_pass(scene, scene.sensors()[0], 0, 1, 6)
+    integ.begin_shading(scene, vpls, cam)
+    pts = cam.points[0]
+    res = integ.search.search(pts)
+    bound, total = np.array(res.bound), np.array(res.radiance_mean())
+    assert integ.search.counters["limited_points"] == 0
+    assert np.all(bound <= 0.02 * total * (1 + 1e-4) + 1e-12)
+    ref = mi.load_dict({"type": "lightcuts", "error_threshold": 0.0, "max_cut_size": 100000,
+                        **{k: v for k, v in params.items() if k != "max_cut_size"}})
+    rv = ref.vpls(scene)
+    ref.begin_shading(scene, rv, cam)
+    exact = np.array(ref.search.search(pts).radiance).reshape(3, -1).mean(0)
+    lit = exact > 1e-6 * exact.max()
+    rel = np.abs(total - exact)[lit] / exact[lit]
+    assert rel.max() <= 0.02 * (1 + 1e-3)
+    # the node rule on the same points: cheaper, no per-point guarantee
+    node = mi.load_dict({"type": "lightcuts", **params})
+    node.vpls(scene)
+    node.begin_shading(scene, vpls, cam)
+    rn = node.search.search(pts)
+    assert np.array(rn.cut_size).mean() < np.array(res.cut_size).mean()
+
+
+def test_unknown_error_bound_lists_the_accepted_values():
+    with pytest.raises(Exception, match="error_bound.*node, total"):
+        mi.load_dict({"type": "lightcuts", "error_bound": "pixel"})
+    with pytest.raises(Exception, match="error_bound.*reconstruction"):
+        mi.load_dict({"type": "lightcuts", "error_bound": "total", "coherence": "reconstruction"})

@@ -46,6 +46,12 @@ share work (:mod:`lightcuts_mi.coherence`).
      - float
      - 1.0
      - spatial: the common cut is searched with ``common_cut_relax * error_threshold``
+   * - coarsen_start_cuts
+     - bool
+     - true
+     - spatial: before tracing any ray, a member replaces two sibling nodes of its start
+       cut by their parent where the parent's bound at the member meets the threshold
+       (of the representative's total)
    * - block_size
      - int
      - 8
@@ -63,6 +69,14 @@ share work (:mod:`lightcuts_mi.coherence`).
      - float
      - 0.02
      - relative error bound per node (Walter's 2%); 0 gives the exact VPL sum
+   * - error_bound
+     - string
+     - node
+     - ``node``: Walter's rule, every node's bound within ``error_threshold`` of the
+       point's total (the pixel's error is not bounded by it: bounds add up);
+       ``total``: refine until the *sum* of the cut's bounds is within
+       ``error_threshold`` of the total, a per-pixel guarantee (more nodes); not with
+       ``reconstruction``
    * - max_cut_size
      - int
      - 1000
@@ -143,6 +157,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
         if not (self.error_threshold >= 0.0):
             raise ValueError(f"parameter 'error_threshold' must be >= 0 (got {self.error_threshold})")
         self.max_cut_size = prop_int(props, "max_cut_size", 1000, minimum=1)
+        self.error_bound = prop(props, "error_bound", "node", str)
+        if self.error_bound not in CutSearch.ERROR_BOUNDS:
+            raise ValueError(f"parameter 'error_bound': unknown value {self.error_bound!r}; "
+                             "accepted: " + ", ".join(CutSearch.ERROR_BOUNDS))
+        if self.error_bound == "total" and self.coherence == "reconstruction":
+            raise ValueError("parameter 'error_bound': 'total' is not available with "
+                             "coherence='reconstruction' (its interpolated nodes have no "
+                             "bound); use coherence none, spatial or sharing")
         self.keep_aovs = prop(props, "aovs", False, bool)
         d = SpatialOptions()
         self.spatial = SpatialOptions(
@@ -151,7 +173,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
             normal_cone_deg=prop(props, "normal_cone_deg", d.normal_cone_deg, float),
             adjust_visibility=prop(props, "adjust_visibility", d.adjust_visibility, bool),
             adjust_geometry=prop(props, "adjust_geometry", d.adjust_geometry, bool),
-            common_cut_relax=prop(props, "common_cut_relax", d.common_cut_relax, float))
+            common_cut_relax=prop(props, "common_cut_relax", d.common_cut_relax, float),
+            coarsen=prop(props, "coarsen_start_cuts", d.coarsen, bool))
         self.spatial.validate()
         di = ImageCoherenceOptions()
         self.image = ImageCoherenceOptions(
@@ -181,7 +204,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
 
     def begin_shading(self, scene, vpls, cam) -> None:
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
-                                self.max_cut_size)
+                                self.max_cut_size, self.error_bound)
         self._cut_sum = 0
         self._cut_max = 0
         self._points = 0
@@ -223,6 +246,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.stats.update({
             "coherence": self.coherence,
             "error_threshold": self.error_threshold,
+            "error_bound": self.error_bound,
             "max_cut_size": self.max_cut_size,
             "tree_build_s": self._time_prep,
             "avg_cut_size": self._cut_sum / max(self._points, 1),
