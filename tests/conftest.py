@@ -5,13 +5,14 @@ import lightcuts_mi  # noqa: F401  (configures libLLVM before drjit loads)
 import mitsuba as mi
 import pytest
 
+from lightcuts_mi.real_scenes import shared_root
+
 VARIANT = os.environ.get("LIGHTCUTS_TEST_VARIANT", "llvm_ad_rgb")
 mi.set_variant(VARIANT)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
-SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
-CBOX = os.path.join(SHARED, "mitsuba-data", "cbox", "cbox-rgb.xml")
+SHARED = shared_root()   # ../shared/scenes, or $LIGHTCUTS_SHARED_SCENES
 
 
 @pytest.fixture(autouse=True)
@@ -39,7 +40,13 @@ def lit_rel_error(img, ref):
 
 
 def shared_scene(*parts):
+    """The path of a shared (real) scene file; the test is skipped where it is absent."""
     path = os.path.join(SHARED, *parts)
     if not os.path.exists(path):
         pytest.skip(f"shared scene not available: {path}")
     return path
+
+
+def cbox():
+    """Mitsuba's own Cornell box (``mitsuba-data/cbox/cbox-rgb.xml``), or a skip."""
+    return shared_scene("mitsuba-data", "cbox", "cbox-rgb.xml")

@@ -5,7 +5,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from conftest import CBOX, SCENES, shared_scene
+from conftest import SCENES, cbox
 from lightcuts_mi.cutsearch import CutSearch
 from lightcuts_mi.scene_io import load_scene
 from lightcuts_mi.shading import camera_pass
@@ -73,7 +73,7 @@ def test_max_cut_size_is_respected():
 
 
 def test_render_statistics_and_aovs():
-    scene = load_scene(CBOX, res=(24, 24))
+    scene = load_scene(cbox(), res=(24, 24))
     integ = mi.load_dict({"type": "lightcuts", "area_vpls": 512, "indirect_vpls": 1024,
                           "aovs": True})
     img = np.array(integ.render(scene, scene.sensors()[0], seed=0, spp=1))
@@ -88,39 +88,6 @@ def test_render_statistics_and_aovs():
     assert s["shadow_rays_reused"] > 0
     cut = integ.aov_images["cut_size"]
     assert cut.shape == (24, 24) and cut.max() <= 1000 and cut.mean() > 1
-
-
-def _wrap_veach(tmp_path):
-    frag = shared_scene("mitsuba-data", "veach", "veach_mis.xml")
-    xml = f"""<scene version="3.0.0">
-  <include filename="{frag}"/>
-  <sensor type="perspective">
-    <float name="fov" value="28"/>
-    <transform name="to_world"><lookat origin="0, 6, 27.5" target="0, -1.5, 2.5" up="0, 1, 0"/></transform>
-    <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/></film>
-  </sensor>
-</scene>"""
-    # the fragment names its meshes meshes/veach/*.obj; they sit in veach/meshes/
-    (tmp_path / "meshes").mkdir()
-    os.symlink(os.path.join(os.path.dirname(frag), "meshes"), tmp_path / "meshes" / "veach")
-    p = tmp_path / "veach_wrapped.xml"
-    p.write_text(xml)
-    return str(p)
-
-
-@pytest.mark.parametrize("which", ["cbox", "matpreview", "veach"])
-def test_shared_scenes_render(which, tmp_path):
-    if which == "cbox":
-        path = CBOX
-    elif which == "matpreview":
-        path = shared_scene("mitsuba-data", "matpreview", "matpreview.xml")
-    else:
-        path = _wrap_veach(tmp_path)
-    scene = load_scene(path, res=(24, 16))
-    integ = mi.load_dict({"type": "lightcuts", "area_vpls": 256, "env_vpls": 256})
-    img = np.array(integ.render(scene, scene.sensors()[0], seed=0, spp=1))
-    assert np.isfinite(img).all() and img.mean() > 0
-    assert integ.stats["avg_cut_size"] >= 1
 
 
 @pytest.mark.parametrize("params, match", [

@@ -11,7 +11,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from conftest import CBOX, SCENES
+from conftest import SCENES, cbox
 from lightcuts_mi.metrics import compare
 from lightcuts_mi.reference import path_max_depth, render_reference
 from lightcuts_mi.scene_io import load_scene
@@ -77,8 +77,8 @@ def test_shared_cbox_with_indirect_vpls_matches_one_bounce_path_tracing(refcache
     """Indirect VPLs: unclamped they match path tracing with one more bounce (max_depth 3)
     within noise; the clamp only darkens (its bias is the reported difference). Directly
     seen emitters are hidden on both sides: at 8 spp their edge pixels dominate the mean."""
-    scene = load_scene(CBOX, res=RES)
-    ref, _ = render_reference(CBOX, max_depth=path_max_depth(1), spp=1024, res=RES,
+    scene = load_scene(cbox(), res=RES)
+    ref, _ = render_reference(cbox(), max_depth=path_max_depth(1), spp=1024, res=RES,
                               cache_dir=refcache, hide_emitters=True)
     common = dict(area_vpls=1024, hide_emitters=True)
     direct, _ = _render(scene, **common)
