@@ -131,6 +131,8 @@ __all__ = [
 
 _KINDS = ("omni", "oriented", "directional")
 _DIST_NONE, _DIST_BECKMANN, _DIST_GGX = 0, 1, 2
+_DIST_GTR1 = 3            # principled clearcoat: k D_GTR1(H) cos_o (second reflection slot)
+_DIST_GGX_MIRROR = 4      # principledthin transmission: a GGX reflection lobe of the mirrored wi
 _SPEC_MARGIN = 1.001      # covers Beckmann's G1 fit (<= 1.0000613) and float rounding
 _ANGLE_EPS = 2e-5         # radians subtracted from the half-vector angle (rounding)
 _BOX_PAD = 1e-6           # relative padding of the rotated box
@@ -293,6 +295,8 @@ class _Lobe:
     bump: Any = None                   # BumpMap / NormalMap whose perturbed frame the row uses
     mirror: bool = False               # bump reached through twosided's back (wi.z mirrored)
     name: str = ""
+    principled: Any = None             # (bsdf, thin, side): coefficients computed per point
+    pscale: float = 1.0                # weight upper bound in front of a principled recipe
 
     def _slot(self, trans: bool, i: int):
         s = [p for p in self.specs if p.trans == trans]
@@ -334,6 +338,7 @@ class MaterialTable:
     slots: list = field(default_factory=list)     # [slot 1, slot 2] dicts of arrays
     textured_slots: list = field(default_factory=list)   # (row, slot, _Spec) textured
     bumps: list = field(default_factory=list)     # (row, BumpMap/NormalMap, mirrored)
+    principled: list = field(default_factory=list)  # (row, bsdf, thin, side, weight bound)
 
 
 def _distribution(bsdf) -> int:
@@ -423,7 +428,8 @@ def _const_weight(tex_or_value, default: float) -> tuple[float, float]:
 def _scaled(lb: _Lobe, s: float) -> _Lobe:
     return _Lobe(kind=lb.kind, has_diffuse=lb.has_diffuse, tau=lb.tau,
                  specs=[_Spec(**{**p.__dict__, "scale": p.scale * s}) for p in lb.specs],
-                 bump=lb.bump, mirror=lb.mirror, name=lb.name)
+                 bump=lb.bump, mirror=lb.mirror, name=lb.name, principled=lb.principled,
+                 pscale=lb.pscale * s)
 
 
 def _combine(parts, name: str) -> _Lobe:
@@ -436,6 +442,10 @@ def _combine(parts, name: str) -> _Lobe:
     bumps = {(id(lb.bump), lb.mirror) if lb.bump is not None else None for lb, _ in parts}
     if len(bumps) > 1:                            # two different shading frames: not supported
         return _Lobe(kind="unbounded", name=name)
+    if any(lb.principled is not None for lb, _ in parts):
+        if len(parts) > 1:     # principled + another lobe: slots full, probe polluted
+            return _Lobe(kind="unbounded", name=name)
+        return _scaled(parts[0][0], parts[0][1])
     diff = [lb for lb, _ in parts if lb.has_diffuse]
     out = _Lobe(kind="bounded", has_diffuse=bool(diff),
                 tau=max([lb.tau for lb in diff], default=1.0), bump=parts[0][0].bump,
@@ -530,7 +540,8 @@ def _classify_raw(bsdf, depth: int) -> tuple[_Lobe, _Lobe]:
                     lb = _Lobe(kind="unbounded", name=cname)
                 else:
                     lb = _Lobe(kind="bounded", has_diffuse=lb.has_diffuse, tau=lb.tau,
-                               specs=lb.specs, bump=bsdf, name=lb.name)
+                               specs=lb.specs, bump=bsdf, name=lb.name,
+                               principled=lb.principled, pscale=lb.pscale)
             out.append(lb)
         return tuple(out)
     if cname == "SmoothDiffuse":
@@ -576,6 +587,10 @@ def _classify_raw(bsdf, depth: int) -> tuple[_Lobe, _Lobe]:
                 _Spec(dist=dist, alpha_u=au, alpha_v=av, eta=e_refl, spec=sr),
                 _Spec(dist=dist, alpha_u=au, alpha_v=av, eta=e_rel, spec=st_, trans=True)]))
         return sides[0], sides[1]
+    if cname in ("Principled", "PrincipledThin"):
+        thin = cname == "PrincipledThin"
+        return tuple(_Lobe(kind="bounded", name=cname, principled=(bsdf, thin, side))
+                     for side in ("front", "front" if thin else "back"))
     diffuse_only = flags & smooth == int(F.DiffuseReflection)
     if diffuse_only and _is_lambertian(bsdf):
         lobe = _Lobe(kind="bounded", has_diffuse=True, tau=1.0, name=cname)
@@ -636,12 +651,15 @@ def build_material_table(scene: mi.Scene) -> MaterialTable:
     lut[0] = 0
     unbounded = []
     bumps = []
+    principled = []
     for bid, b in sorted(bsdfs.items()):
         front, back = _classify(b)
         lut[bid] = len(names)
         for side, lb in enumerate((front, back)):
             if lb.kind == "bounded" and lb.bump is not None:
                 bumps.append((2 * len(names) + side, lb.bump, lb.mirror))
+            if lb.kind == "bounded" and lb.principled is not None:
+                principled.append((2 * len(names) + side, *lb.principled, lb.pscale))
         names.append(b.class_name())
         lobes += [front, back]
         for lb in (front, back):
@@ -650,7 +668,8 @@ def build_material_table(scene: mi.Scene) -> MaterialTable:
 
     s0 = _slot_arrays(lobes, False, 0)
     extended = any(lb.kind == "bounded" and (lb.bump is not None or len(lb.specs) > 1
-                                             or any(p.trans for p in lb.specs))
+                                             or any(p.trans for p in lb.specs)
+                                             or lb.principled is not None)
                    for lb in lobes)
     textured_slots = []
     for r, lb in enumerate(lobes):
@@ -670,7 +689,7 @@ def build_material_table(scene: mi.Scene) -> MaterialTable:
         textured=[(r, s) for r, j, s in textured_slots if j == 0],
         extended=extended,
         slots=[_slot_arrays(lobes, tr, i) for tr, i in _SLOT_SPEC[1:]] if extended else [],
-        textured_slots=textured_slots, bumps=bumps,
+        textured_slots=textured_slots, bumps=bumps, principled=principled,
     )
     dr.make_opaque(table.lut, table.has_diffuse, table.tau, table.dist, table.alpha_u,
                    table.alpha_v, table.eta, table.spec, table.unbounded_row)
@@ -727,6 +746,30 @@ class PointMaterialExt(PointMaterial, metaclass=_PMExtMeta):
         self.ks2, self.alpha2, self.dist2, self.eta2 = ks2, alpha2, dist2, eta2
         self.kt, self.alpha_t, self.dist_t, self.eta_t = kt, alpha_t, dist_t, eta_t
         self.nrm = nrm
+
+
+class _PMPrMeta(_PMExtMeta):
+    @property
+    def DRJIT_STRUCT(cls):  # noqa: N802
+        d = dict(_PMExtMeta.DRJIT_STRUCT.fget(cls))
+        d.update({"fw": mi.Color3f, "f0": mi.Color3f, "kdt": mi.Color3f, "kdw": mi.Color3f})
+        return d
+
+
+class PointMaterialPr(PointMaterialExt, metaclass=_PMPrMeta):
+    """PointMaterialExt of scenes with ``principled`` / ``principledthin`` rows.
+
+    Extra fields: the first reflection lobe's Fresnel is bounded by
+    ``ks F_diel(cos_d, eta) + (fw w(cos_d) + f0)`` (``w``: the Schlick weight; fw / f0 already
+    carry the lobe's geometric factor); kdt: diffuse transmission (``M <= kdt * cos`` on the
+    other side); kdw: Disney diffuse Schlick-weight part (``M_diff <= (kd + kdw w(c_up)) c_up``).
+    Slot 2 may be ``_DIST_GTR1`` (clearcoat, Schlick Fresnel of ``R0 = -eta2``
+    when ``eta2 < 0``), the transmission slot ``_DIST_GGX_MIRROR`` (thin transmission).
+    """
+
+    def __init__(self, fw=None, f0=None, kdt=None, kdw=None, **kw):
+        super().__init__(**kw)
+        self.fw, self.f0, self.kdt, self.kdw = fw, f0, kdt, kdw
 
 
 def _g1_over_4cos(dist, au, av, wi, iso=None):
@@ -807,6 +850,144 @@ def _slot_coeffs(table, arrays, j, row, active, si, wi, iso, trans=False):
     return dr.select(has_s, spec * g, 0.0), mi.Float(amax), dr.select(has_s, dist, 0), eta
 
 
+def _schlick_w(c):
+    """Mitsuba's schlick_weight: clip(1 - c, 0, 1)^5."""
+    m = dr.clip(1.0 - c, 0.0, 1.0)
+    return dr.square(dr.square(m)) * m
+
+
+def _calc_dist_params(aniso, rough):
+    """principledhelpers.h calc_dist_params (anisotropic=0 equals the isotropic branch)."""
+    r2 = dr.square(rough)
+    aspect = dr.sqrt(1.0 - 0.9 * aniso)
+    return dr.maximum(0.001, r2 / aspect), dr.maximum(0.001, r2 * aspect)
+
+
+def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
+    """Per-point bound coefficients of a principled / principledthin recipe (module docstring).
+
+    Every parameter is evaluated with its own texture at the shading point (exact).  ``wi``:
+    camera direction in the (possibly bump-perturbed) local frame; only ``|wi.z|`` is used, so
+    a mirrored ``wi`` (twosided's back) gives the nested BSDF's values.
+    """
+    ch = _children(bsdf)
+
+    def f1(name, default=0.0):
+        t = ch.get(name)
+        if isinstance(t, mi.Texture):
+            return mi.Float(t.eval_1(si, m))
+        return mi.Float(default if t is None else float(dr.ravel(t)[0] if dr.is_array_v(t)
+                                                          else t))
+    bc = mi.Color3f(ch["base_color"].eval(si, m))
+    rough, aniso = f1("roughness", 0.5), f1("anisotropic")
+    spec_tint, sheen, sheen_tint, flat = (f1("spec_tint"), f1("sheen"), f1("sheen_tint"),
+                                           f1("flatness"))
+    ci = dr.abs(wi.z)
+    fi = _schlick_w(ci)
+    lum = 0.212671 * bc[0] + 0.715160 * bc[1] + 0.072169 * bc[2]
+    ctint = dr.select(lum > 0, bc / lum, 1.0)
+    abc = dr.abs(bc)
+    c_sheen = dr.abs(1.0 + sheen_tint * (ctint - 1.0))
+    # Disney diffuse + retro: g(Fo) = alpha + beta Fo at Rr = 2 r (cos_d <= 1);
+    # c g(w(c)) is increasing in c when beta <= 5.06 alpha -> (alpha + beta w(c_up)) c_up
+    r = dr.maximum(rough, 0.0)
+    rr = 2.0 * r
+    g_0 = (1 - 0.5 * fi) + rr * fi
+    g_1 = 0.5 * (1 - 0.5 * fi) + rr * (1 + fi * rr)
+    mono = (g_1 - g_0) <= 5.0 * g_0
+    lin = dr.abs(1 - flat)
+    # fake subsurface (B): max over Fo, cos_d, with 1/(cos_o + cos_i) <= 1/cos_i
+    fss = dr.maximum(1.0, r) * (1 + fi * (r - 1))
+    b_ss = 1.25 * (fss * (dr.rcp(dr.maximum(ci, 1e-30)) - 0.5) + 0.5)
+    lerp_up = (lin * dr.select(mono, g_0, dr.maximum(g_0, g_1))
+               + dr.select(flat == 0, 0.0, dr.abs(flat) * b_ss))
+    lerp_w = lin * dr.select(mono, g_1 - g_0, 0.0)
+    unb = m & (rough < 0)
+
+    def spec_geom(au, av):
+        amin, amax = dr.minimum(au, av), dr.maximum(au, av)
+        g = _g1_over_4cos(mi.UInt32(_DIST_GGX), au, av, wi, iso) * (amax / amin) * _SPEC_MARGIN
+        return g, amax
+
+    def schlick(weight, r0, eta_it):
+        """|weight| (|R0| + |1-R0| w): (fw, f0) parts; eta_it <= 1 (cos_t form): w <= 1."""
+        aw = dr.abs(weight)
+        big = eta_it > 1
+        fw = dr.select(big, aw * dr.abs(1 - r0), 0.0)
+        f0 = dr.select(big, aw * dr.abs(r0), aw * (dr.abs(r0) + dr.abs(1 - r0)))
+        return mi.Color3f(fw), mi.Color3f(f0)
+
+    zero3 = mi.Color3f(0.0)
+    au, av = _calc_dist_params(aniso, rough)
+    g, amax = spec_geom(au, av)
+    out = dict(ks2=zero3, alpha2=mi.Float(1.0), dist2=mi.UInt32(0), eta2=mi.Float(0.0),
+               kdt=zero3, kdw=zero3, fw=zero3, f0=zero3, alpha=amax,
+               dist=mi.UInt32(_DIST_GGX))
+    if not thin:
+        metallic, st = f1("metallic"), f1("spec_trans")
+        if "eta" in ch:
+            eta = mi.Float(float(dr.ravel(ch["eta"])[0]) if dr.is_array_v(ch["eta"])
+                           else float(ch["eta"]))
+        else:
+            spv = mi.Float(float(dr.ravel(ch["specular"])[0]) if dr.is_array_v(ch["specular"])
+                           else float(ch["specular"]))
+            eta = 2.0 * dr.rcp(1.0 - dr.sqrt(0.08 * spv)) - 1.0
+        w_brdf = (1 - metallic) * (1 - st)
+        w_bsdf = dr.abs((1 - metallic) * st)
+        g_t = _g1_over_4cos(mi.UInt32(_DIST_GGX), au, av, wi, iso) * 4.0 \
+            * (amax / dr.minimum(au, av)) * _SPEC_MARGIN
+        kt = dr.sqrt(abc) * w_bsdf * g_t
+        if side == "front":
+            out["kd"] = (dr.abs(w_brdf) * abc * dr.inv_pi * lerp_up
+                         + dr.abs(sheen * (1 - metallic)) * c_sheen)
+            out["kdw"] = dr.abs(w_brdf) * abc * dr.inv_pi * lerp_w
+            out["ks"] = mi.Color3f(dr.abs((1 - metallic) * (1 - spec_tint)) * g)
+            out["eta"] = eta
+            fw1, f01 = schlick(metallic, bc, eta)
+            r0t = ctint * dr.square((eta - 1) / (eta + 1))
+            fw2, f02 = schlick((1 - metallic) * spec_tint, r0t, eta)
+            out["fw"], out["f0"] = (fw1 + fw2) * g, (f01 + f02) * g
+            # clearcoat: 0.25 cc F_schlick(0.04) D_GTR1 G_cc cos_o, G_cc <= smith_ggx1(wi, 0.25)
+            cc, gloss = f1("clearcoat"), f1("clearcoat_gloss")
+            t2 = dr.maximum(1 - dr.square(ci), 0.0) / dr.maximum(dr.square(ci), 1e-30)
+            g1cc = 2.0 * dr.rcp(1.0 + dr.sqrt(1.0 + 0.0625 * t2))
+            out["ks2"] = mi.Color3f(0.25 * dr.abs(cc) * g1cc * _SPEC_MARGIN)
+            out["alpha2"] = 0.1 + gloss * (0.001 - 0.1)
+            out["dist2"] = dr.select(cc != 0, mi.UInt32(_DIST_GTR1), mi.UInt32(0))
+            out["eta2"] = dr.select(eta > 1, -0.04, 0.0)
+            out["eta_t"] = eta
+        else:             # inside: specular reflection (bsdf F_diel) + transmission only
+            out["kd"] = zero3
+            out["ks"] = mi.Color3f(w_bsdf * g)
+            out["eta"] = dr.rcp(eta)
+            out["eta_t"] = dr.rcp(eta)
+        out["kt"] = mi.Color3f(kt)
+        out["alpha_t"] = amax
+        out["dist_t"] = dr.select(w_bsdf > 0, mi.UInt32(_DIST_GGX), mi.UInt32(0))
+    else:
+        st, eta_t = f1("spec_trans"), f1("eta", 1.5)
+        dt = f1("diff_trans") * 0.5
+        w_brdf = (1 - st) * (1 - dt)
+        out["kd"] = (dr.abs(w_brdf) * abc * dr.inv_pi * lerp_up
+                     + dr.abs(sheen * w_brdf) * c_sheen)
+        out["kdw"] = dr.abs(w_brdf) * abc * dr.inv_pi * lerp_w
+        out["ks"] = mi.Color3f(dr.abs(st * (1 - spec_tint)) * g)
+        out["eta"] = dr.select(eta_t > 0, eta_t, 0.0)
+        r0t = ctint * dr.square((eta_t - 1) / (eta_t + 1))
+        fw, f0 = schlick(st * spec_tint, r0t, eta_t)
+        out["fw"], out["f0"] = fw * g, f0 * g
+        # thin transmission: st bc (1-F) D_s(h) G_s / (4 cos_i), h from the mirrored light
+        aus, avs = _calc_dist_params(aniso, (0.65 * eta_t - 0.35) * rough)
+        gs, amaxs = spec_geom(aus, avs)
+        out["kt"] = mi.Color3f(dr.abs(st) * abc * gs)
+        out["alpha_t"] = amaxs
+        out["dist_t"] = dr.select(st != 0, mi.UInt32(_DIST_GGX_MIRROR), mi.UInt32(0))
+        out["eta_t"] = mi.Float(0.0)
+        out["kdt"] = mi.Color3f(dr.abs((1 - st) * dt) * abc * dr.inv_pi)
+    out["ks"] = dr.select(ci > 0, out["ks"], 0.0)
+    return out, unb
+
+
 def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
                    active: Any = True) -> PointMaterial:
     """Bound coefficients for each shading point (one diffuse-lobe BSDF call + gathers)."""
@@ -869,6 +1050,22 @@ def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
     kd = dr.select(has_d, k * tau, 0.0)
     nrm = dr.select(bumped, si.to_world(n_loc), si.sh_frame.n) if table.bumps \
         else mi.Vector3f(si.sh_frame.n)
+    if table.principled:
+        f = dict(kd=mi.Color3f(kd), ks=mi.Color3f(ks), alpha=mi.Float(amax), dist=dist,
+                 eta=mi.Float(eta), ks2=mi.Color3f(ks2), alpha2=mi.Float(amax2), dist2=dist2,
+                 eta2=mi.Float(eta2), kt=mi.Color3f(kt), alpha_t=mi.Float(amaxt), dist_t=distt,
+                 eta_t=mi.Float(etat), fw=mi.Color3f(0.0), f0=mi.Color3f(0.0),
+                 kdt=mi.Color3f(0.0), kdw=mi.Color3f(0.0))
+        scaled = ("kd", "ks", "ks2", "kt", "fw", "f0", "kdt", "kdw")
+        for r, pb, thin, side, w in table.principled:
+            m = active & (row == r)
+            vals, unb_p = _principled_point(pb, thin, side, si, wi, iso, m)
+            unb |= unb_p
+            for k_, v in vals.items():
+                v = v * w if k_ in scaled else v
+                f[k_] = dr.select(m, v, f[k_])
+        return PointMaterialPr(sign=mi.Float(sign), unbounded=mi.Bool(unb),
+                               nrm=mi.Vector3f(nrm), **f)
     return PointMaterialExt(kd=mi.Color3f(kd), ks=mi.Color3f(ks), alpha=amax, dist=dist,
                             eta=mi.Float(eta), sign=mi.Float(sign), unbounded=mi.Bool(unb),
                             ks2=mi.Color3f(ks2), alpha2=amax2, dist2=dist2, eta2=mi.Float(eta2),
@@ -898,6 +1095,20 @@ def _d_sup(dist, alpha, theta_min):
     return dr.select(dist == _DIST_GGX, ggx, beck)
 
 
+def _gtr1_sup(alpha, theta_min):
+    """sup of GTR1 D = (a2-1) / (pi log(a2) (1 + (a2-1) cos^2)) over [theta_min, 90 deg].
+
+    The denominator is written ``a2 + (1-a2) sin^2`` (no cancellation) and lowered by 3e-7 for
+    Mitsuba's float32 evaluation of ``1 + (a2-1) cos^2``; D is monotone in theta (decreasing for
+    a2 < 1), so the sup is the larger endpoint."""
+    a2 = dr.square(alpha)
+    s2 = dr.square(dr.sin(dr.clip(theta_min, 0.0, dr.pi / 2)))
+    q = dr.select(dr.abs(a2 - 1) < 1e-3, dr.maximum(a2, 1.0), (a2 - 1) / dr.log(a2))
+    den = dr.maximum(a2 + (1 - a2) * s2 - 3e-7, 0.5 * dr.minimum(a2, 1.0))
+    d = dr.maximum(q * dr.rcp(den), q) * dr.inv_pi * (1 + 1e-4)
+    return dr.select(dr.isnan(d), dr.inf, d)
+
+
 def has_glossy(table: MaterialTable) -> bool:
     """Whether any material of the table has a glossy (microfacet) lobe or needs the extended
     bound (second lobe, transmission, bump-mapped frame)."""
@@ -913,11 +1124,15 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
     the scene: :func:`has_glossy`) skips the microfacet lobes.
     """
     ext = isinstance(pm, PointMaterialExt)
+    pr = isinstance(pm, PointMaterialPr)
     bmin_rel, bmax_rel = mi.Vector3f(bmin_rel), mi.Vector3f(bmax_rel)
     ne = mi.Vector3f(pm.nrm if ext else n) * pm.sign
     wo = mi.Vector3f(wo)
     cos_up = box_cos_bound(bmin_rel, bmax_rel, ne)
     res = pm.kd * dr.maximum(cos_up, 0.0)
+    if pr:    # Disney diffuse: + kdw w(c_up) c_up (kdw may be negative: see PointMaterialPr)
+        c_p = dr.maximum(cos_up, 0.0)
+        res += pm.kdw * (_schlick_w(c_p) * c_p)
     if not glossy:
         return dr.select(pm.unbounded, dr.inf, res)
 
@@ -953,12 +1168,21 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
     f = mi.fresnel(cos_d, dr.select(pm.eta > 0, pm.eta, 1.5))[0]
     f = dr.select(pm.eta > 0, dr.minimum(f * (1 + 1e-4), 1.0), 1.0)
     spec = pm.ks * (d_up * f)
+    if pr:    # principled Fresnel: + (fw w(cos_d) + f0), both decreasing in cos_d
+        w_d = _schlick_w(cos_d) * (1 + 1e-4)
+        spec += (pm.fw * w_d + pm.f0) * d_up
     res += dr.select(refl, spec, 0.0)
     if ext:
         # second reflection lobe: same half-vector cone, its own alpha / Fresnel
         d2 = _d_sup(pm.dist2, pm.alpha2, theta_min)
         f2 = mi.fresnel(cos_d, dr.select(pm.eta2 > 0, pm.eta2, 1.5))[0]
         f2 = dr.select(pm.eta2 > 0, dr.minimum(f2 * (1 + 1e-4), 1.0), 1.0)
+        if pr:    # clearcoat: GTR1 (with the cosine), Schlick Fresnel with R0 = -eta2
+            d2 = dr.select(pm.dist2 == _DIST_GTR1,
+                           _gtr1_sup(pm.alpha2, theta_min) * dr.maximum(cos_up, 0.0), d2)
+            f2 = dr.select(pm.eta2 < 0,
+                           dr.minimum(-pm.eta2 + (1 + pm.eta2) * _schlick_w(cos_d) * (1 + 1e-4),
+                                      1.0), f2)
         res += dr.select((pm.dist2 != _DIST_NONE) & (cos_up > 0), pm.ks2 * (d2 * f2), 0.0)
         # transmission lobe: light on the other side; generalized half-vector
         # h = wo + eta wi lies in the ball B(wo + eta c, eta r); |wo.m||wi.m| <= 1 and
@@ -976,5 +1200,19 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
         dt = _d_sup(pm.dist_t, pm.alpha_t, theta_t)
         hmin = dr.maximum(dr.select(okt, ls0t - rt, 0.0), dr.abs(1 - et)) * (1 - 1e-4)
         jac = dr.rcp(dr.square(hmin))
-        res += dr.select((pm.dist_t != _DIST_NONE) & (cos_dn > 0), pm.kt * (dt * jac), 0.0)
+        if not pr:
+            res += dr.select((pm.dist_t != _DIST_NONE) & (cos_dn > 0), pm.kt * (dt * jac), 0.0)
+        else:
+            # thin transmission: the reflection lobe of the light cone mirrored at the surface
+            cm = cdir - 2 * dr.dot(cdir, ne) * ne
+            s0m = wo + cm
+            ls0m = dr.norm(s0m)
+            okm = ok & (r < ls0m * (1 - 1e-6))
+            th_m = dr.asin(dr.clip(r / ls0m, 0.0, 1.0))
+            theta_m = dr.select(okm, dr.maximum(_angle(ne, s0m) - th_m - _ANGLE_EPS, 0.0), 0.0)
+            dm = _d_sup(mi.UInt32(_DIST_GGX), pm.alpha_t, theta_m)
+            mirror = pm.dist_t == _DIST_GGX_MIRROR
+            tr = pm.kt * dr.select(mirror, dm, dt * jac)
+            res += dr.select((pm.dist_t != _DIST_NONE) & (cos_dn > 0), tr, 0.0)
+            res += pm.kdt * dr.maximum(cos_dn, 0.0)
     return dr.select(pm.unbounded, dr.inf, res)

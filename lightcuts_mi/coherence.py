@@ -72,7 +72,7 @@ import mitsuba as mi
 import numpy as np
 
 from .cutsearch import CutResult, CutSearch, over_cut
-from .arrays import from_numpy, host3, index_range, scatter, u32, vec3
+from .arrays import from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
 from .shading import ShadingPoints
 
 MODES = ("none", "spatial")
@@ -233,7 +233,6 @@ class SpatialCoherence:
     """
 
     OVER_CUT_STRIDE = 16
-    COARSEN_LEVELS = 8   #: merge rounds of a member's start cut (one tree level each)
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int):
@@ -283,6 +282,7 @@ class SpatialCoherence:
         self._local = np.full(cl.size.size, -1, np.int64)
         self._local[multi] = np.arange(multi.size)
         self._cuts = {}                          # kind -> common cuts as CSR arrays
+        self._pairs = {}                         # kind -> their sibling pairs, CSR
         # results of the points searched here (singletons; representatives if exact)
         n = pts.count
         self._done = np.zeros(n, bool)
@@ -328,11 +328,22 @@ class SpatialCoherence:
             if not rp:
                 continue
             rp, nd = np.concatenate(rp), np.concatenate(nd)
-            # per cluster in depth-first order: siblings adjacent (see _coarsen)
+            # per cluster in depth-first order: two siblings of a cut are adjacent
             o2 = np.lexsort((self._preorder(k)[nd], rp))
-            cnt = np.bincount(rp, minlength=multi.size)
+            rp, nd = rp[o2], nd[o2]
+            off = np.concatenate([[0], np.cumsum(np.bincount(rp, minlength=multi.size))])
             # CSR: offsets on the host (per cluster), the nodes on the device
-            self._cuts[k] = (np.concatenate([[0], np.cumsum(cnt)]), u32(nd[o2]))
+            self._cuts[k] = (off, u32(nd))
+            # the sibling pairs of each common cut (the candidates of _coarsen): position
+            # of the left sibling in its cluster's cut, and the parent
+            host = s.trees[k].host
+            par = host.parent[nd]
+            i = np.arange(max(nd.size - 1, 0))
+            pair = (rp[i] == rp[i + 1]) & (par[i] == par[i + 1]) & (par[i] >= 0)
+            pair &= host.left[np.maximum(par[i], 0)] == nd[i]
+            at = np.flatnonzero(pair)
+            poff = np.concatenate([[0], np.cumsum(np.bincount(rp[at], minlength=multi.size))])
+            self._pairs[k] = (poff, u32(at - off[rp[at]]), u32(par[at]))
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
@@ -359,76 +370,76 @@ class SpatialCoherence:
         st["singleton_nodes"] += int(nodes[n_reps:n].sum())
         st["singleton_rays"] += int(rays[n_reps:n].sum())
 
+    @staticmethod
+    def _expand(off: np.ndarray, values, local: np.ndarray):
+        """Per member k (of cluster ``local[k]``), the entries ``values[off[c]:off[c+1]]``
+        of its cluster c, on the device (a batch has millions of entries): the member
+        rank and the value of each entry, and each member's first entry (host)."""
+        c = off[local + 1] - off[local]
+        n = int(c.sum())
+        first = np.cumsum(c) - c
+        # rank k of entry e: the members after the first whose first entry is <= e (a
+        # running count; members without entries share their first with the next one);
+        # the value at off[cluster] + e - first entry of the member
+        mark = dr.zeros(mi.UInt32, n)
+        later = first[1:]
+        scatter_add(mark, 1, u32(later[later < n]))
+        rank = dr.cumsum(mark)
+        e = dr.arange(mi.UInt32, n)
+        at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
+        out = (rank, dr.gather(mi.UInt32, values, at))
+        dr.eval(out)
+        return out[0], out[1], first
+
     def _start(self, clusters: np.ndarray, mpts: ShadingPoints) -> dict:
         """Start entries of a batch of members: the common cut of each one's cluster,
         coarsened where the member's own bounds allow (:meth:`_coarsen`)."""
         s = self.search
         local = self._local[clusters]
-        expect = from_numpy(mi.Float, self._rep_total[local].astype(np.float32))
-        pdata = s.point_data(mpts) if self.opts.coarsen else None
         start = {}
+        pdata = s.point_data(mpts) if self.opts.coarsen else None
         for kind in s.trees:
             off, nodes = self._cuts[kind]   # every common cut covers every tree
-            c = off[local + 1] - off[local]  # >= 1 per member
-            n = int(c.sum())
-            # entry e of the k-th member (on the device: a batch has millions of entries):
-            # rank k from a running count of the members' first entries, node
-            # nodes[off[cluster] + e - first entry of the member]
-            first = np.cumsum(c) - c
-            mark = dr.zeros(mi.UInt32, n)
-            scatter(mark, 1, u32(first[1:]))
-            rank = dr.cumsum(mark)
-            e = dr.arange(mi.UInt32, n)
-            at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
-            start[kind] = (rank, dr.gather(mi.UInt32, nodes, at))
-            dr.eval(start[kind])
+            rank, node, first = self._expand(off, nodes, local)
             if self.opts.coarsen:
-                start[kind] = self._coarsen(s.trees[kind], pdata, *start[kind], expect)
+                rank, node = self._coarsen(kind, pdata, local, rank, node, first)
+            start[kind] = (rank, node)
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
-            self.stats["nodes_saved"] += max(dr.width(start[kind][0]) - mpts.count, 0)
+            self.stats["nodes_saved"] += max(dr.width(rank) - mpts.count, 0)
         return start
 
-    def _coarsen(self, tree, pdata: dict, point, node, expect):
-        """A member's start cut, coarsened before any ray is traced: two sibling nodes
-        whose parent's bound at the member is within the threshold of ``expect`` (the
-        representative's total, the member's best guess of its own) are replaced by the
-        parent, level by level (a common cut can be far finer than a member needs: a
-        representative near a light refines what a member farther away does not).
-
-        The entries are in depth-first order per member (the common cuts are sorted so),
-        so siblings are adjacent and a merge keeps the order. A wrong guess costs time,
-        never accuracy: the member's search then refines the parent again."""
+    def _coarsen(self, kind: str, pdata: dict, local, rank, node, first):
+        """A member's start cut, coarsened before any ray is traced: two sibling nodes of
+        its common cut whose parent's bound at the member is within the threshold of the
+        representative's total (the member's guess of its own) are replaced by the
+        parent. A common cut is often finer than a member needs (a representative nearer
+        a light refines what a member farther away does not). One level: the rounds of a
+        multi-level merge cost more than the rays they save (measured). A wrong guess costs
+        no accuracy, and no ray: the member refines the parent again, and the child that
+        shares the parent's representative reuses its visibility."""
+        poff, pos, parent = self._pairs[kind]
+        prank, ppos, first_p = self._expand(poff, pos, local)
+        if not dr.width(prank):
+            return rank, node
+        ppar = self._expand(poff, parent, local)[1]
+        tree = self.search.trees[kind]
+        expect = from_numpy(mi.Float, self._rep_total[local].astype(np.float32))
         eps = dr.opaque(mi.Float, self.search.error_threshold)
-        for _ in range(self.COARSEN_LEVELS):
-            n = dr.width(node)
-            if n < 2:
-                break
-            i = dr.arange(mi.UInt32, n - 1)
-            a, b = dr.gather(mi.UInt32, node, i), dr.gather(mi.UInt32, node, i + 1)
-            pt = dr.gather(mi.UInt32, point, i)
-            par = dr.gather(mi.UInt32, tree.parent, a)
-            pair = (pt == dr.gather(mi.UInt32, point, i + 1)) & (a != tree.root) & \
-                (dr.gather(mi.UInt32, tree.parent, b) == par) & \
-                (dr.gather(mi.UInt32, tree.left, par) == a)
-            cand = dr.compress(pair)
-            if not dr.width(cand):
-                break
-            cp, cpar = dr.gather(mi.UInt32, pt, cand), dr.gather(mi.UInt32, par, cand)
-            ok = self.search.bound(tree, pdata, cp, cpar) <= \
-                eps * dr.gather(mi.Float, expect, cp)
-            merge = dr.gather(mi.UInt32, cand, dr.compress(ok))
-            m = dr.width(merge)
-            if not m:
-                break
-            self.stats["coarsened_nodes"] += m
-            node = mi.UInt32(node)
-            scatter(node, dr.gather(mi.UInt32, cpar, dr.compress(ok)), merge)
-            keep = dr.full(mi.Bool, True, n)
-            scatter(keep, False, merge + 1)
-            idx = dr.compress(keep)
-            point, node = dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, node, idx)
-            dr.eval(point, node)
-        return point, node
+        ok = self.search.bound(tree, pdata, prank, ppar) <= eps * dr.gather(mi.Float, expect, prank)
+        m = dr.compress(ok)
+        if not dr.width(m):
+            return rank, node
+        at = dr.gather(mi.UInt32, u32(first), dr.gather(mi.UInt32, prank, m)) + \
+            dr.gather(mi.UInt32, ppos, m)        # the left sibling's entry
+        node = mi.UInt32(node)
+        scatter(node, dr.gather(mi.UInt32, ppar, m), at)
+        keep = dr.full(mi.Bool, True, dr.width(node))
+        scatter(keep, False, at + 1)
+        idx = dr.compress(keep)
+        out = dr.gather(mi.UInt32, rank, idx), dr.gather(mi.UInt32, node, idx)
+        dr.eval(out)
+        self.stats["coarsened_nodes"] += dr.width(m)
+        return out
 
     def shade(self, pts: ShadingPoints):
         """Results for the next batch of the sorted points: the members' searches from

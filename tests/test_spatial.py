@@ -126,3 +126,33 @@ def test_tiny_delta_depth_batches(mode, n_points):
         exact = np.array(ref.shade_points(scene, rv, shaded)).reshape(3, -1).T
         rel = np.abs(got.mean(1) - exact.mean(1)) / exact.mean(1)
         assert np.isfinite(got).all() and rel.max() < 0.05
+
+
+@pytest.mark.parametrize("local", [[0, 1, 2], [1, 0], [2, 1, 1, 0, 1], [1, 1], [0]])
+def test_common_cut_expansion_per_member(local):
+    """Every member gets its cluster's entries, in order, members without entries too."""
+    from lightcuts_mi.arrays import u32
+    from lightcuts_mi.coherence import SpatialCoherence
+
+    off, vals = np.array([0, 2, 2, 5]), np.array([10, 11, 20, 21, 22])
+    local = np.array(local)
+    rank, value, first = SpatialCoherence._expand(off, u32(vals), local)
+    want = [(k, v) for k, c in enumerate(local) for v in vals[off[c]:off[c + 1]]]
+    assert list(zip(np.array(rank).tolist(), np.array(value).tolist())) == want
+    assert first.tolist() == (np.cumsum(off[local + 1] - off[local]) - (off[local + 1] - off[local])).tolist()
+
+
+def test_coarsened_start_cuts_trace_fewer_rays_same_accuracy():
+    """Members merging sibling pairs of their start cut (their own bound within the
+    threshold of the representative's total) trace fewer rays, and the image stays within
+    the bound of the brute-force sum like none's."""
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
+    params = dict(VPLS, env_vpls=0)
+    bf = np.array(mi.load_dict({"type": "vpl", **params}).render(scene, seed=0, spp=1))
+    on, i_on = _render(scene, "spatial", **params)
+    off, i_off = _render(scene, "spatial", coarsen_start_cuts=False, **params)
+    assert i_on.stats["spatial"]["coarsened_nodes"] > 0
+    assert i_off.stats["spatial"]["coarsened_nodes"] == 0
+    assert i_on.stats["shadow_rays"] < i_off.stats["shadow_rays"]
+    e_on, e_off = _lit_rel(on, bf), _lit_rel(off, bf)
+    assert np.percentile(e_on, 95) <= np.percentile(e_off, 95) + 0.005
