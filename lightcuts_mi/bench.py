@@ -452,7 +452,8 @@ REAL_VPLS = {"area_vpls": 1024, "env_vpls": 1024, "indirect_vpls": 4096, "vpl_se
 def real_scene_rows(name: str, res: tuple[int, int], modes=REAL_MODES, vpl: dict = REAL_VPLS,
                     repeats: int = 3, warmup: int = 1,
                     tick: Callable[[str], None] | None = None) -> list[dict]:
-    """One real scene (:mod:`lightcuts_mi.real_scenes`) in every mode against ``vpl``: all
+    """One scene (a real scene's name, :mod:`lightcuts_mi.real_scenes`, or an XML path)
+    in every mode against ``vpl``: all
     integrators share one VPL set; ``vpl`` renders once after a warm-up (its time is the
     baseline of ``speedup_vpl``), the modes in alternating rounds after ``warmup`` (median
     times). Per mode: time, speedup over ``vpl``, time and shadow rays relative to
@@ -462,7 +463,12 @@ def real_scene_rows(name: str, res: tuple[int, int], modes=REAL_MODES, vpl: dict
     from .scene_io import load_scene
 
     tick = tick or (lambda phase: None)
-    scene = load_scene(real_scene_path(name), res=res)
+    if name.endswith(".xml"):
+        ensure_scene(name)
+        scene = load_scene(name, res=res)
+        name = _stem(name)
+    else:
+        scene = load_scene(real_scene_path(name), res=res)
     integ = {m: mi.load_dict({"type": "lightcuts", **p, **vpl}) for m, p in modes}
     base = integ[modes[0][0]]
     base.vpls(scene)

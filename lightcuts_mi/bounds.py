@@ -99,11 +99,44 @@ flipped to the side of ``wo`` for two-sided materials) bounding ``cos_o`` at the
   ``+-n_p`` and divided by the shadowing term there.  Behind ``twosided`` the nested BSDF sees
   ``wi.z`` mirrored: ``n_p`` is computed for the mirrored ``wi`` and mirrored back.  Lanes where
   ``wi`` changes side in the perturbed frame or ``n_p.z <= 1e-4``: unbounded.
+* ``principled`` / ``principledthin`` (3.9's principled.cpp, principledthin.cpp): their eval
+  ignores the context's lobe mask, so nothing is measured; every parameter (base_color,
+  roughness, metallic, spec_trans, ...) is evaluated per point with its own texture (exact), and
+  the bound is a sum of per-lobe bounds (``w(c) = (1-c)^5`` the Schlick weight, ``Fi = w(cos_i)``,
+  ``|.|`` on every weight so out-of-range textures stay bounded; a :class:`PointMaterialPr`):
+
+  - Disney diffuse + retro: ``f_diff + f_retro = g(Fo)`` is linear in ``Fo = w(cos_o)`` and
+    increasing in ``Rr = 2 r cos_d^2 <= 2 r``; with ``alpha = g(0)``, ``beta = g(1) - g(0)`` at
+    ``Rr = 2r``, ``c (alpha + beta w(c))`` is increasing in ``c`` when ``beta <= 5.06 alpha``
+    (``min (1-c)^4 (1-6c) = -0.1975``), so ``M <= W rho/pi (alpha + beta w(c_up)) c_up``
+    (else ``max(g(0), g(1)) c_up``).  Fake subsurface: ``f_ss <= 1.25 (Fss_max (1/cos_i - 1/2)
+    + 1/2)``, ``Fss_max = max(1, r)(1 + Fi (r - 1))``; ``lerp(., ., flat) <= |1-flat| . +
+    |flat| .``.  Sheen: ``<= sheen W c_sheen w(cos_d) c_up`` (cos_d: the Fresnel bound below).
+    ``W = (1-metallic)(1-spec_trans)`` (thin: ``(1-spec_trans)(1-diff_trans/2)``); front only.
+  - specular (GGX, ``calc_dist_params`` alphas): the microfacet lobe above with
+    ``F <= |(1-m)(1-t)| F_diel(eta) + sum |a| (|R0| + |1-R0| w(cos_d))`` (Schlick terms of the
+    metallic ``R0 = base_color`` and the spec tint ``R0 = c_tint R0(eta)``; for ``eta <= 1``,
+    Schlick's ``cos_t`` form: ``w <= 1``); inside (principled's back): ``bsdf F_diel(1/eta)``.
+    Thin: ``spec_trans ((1-t) F_diel(eta_t) + t Schlick)``.
+  - clearcoat (principled, front): Mitsuba evaluates ``0.25 cc F_schlick(0.04) D_GTR1(H) G_cc
+    cos_o`` (no ``1/(4 cos_i)``); ``G_cc <= smith_ggx1(wi, 0.25)``, ``D_GTR1`` is monotone in
+    ``theta_h`` (its sup at ``theta_h_min`` for ``a^2 < 1``; the float32 ``1 + (a^2-1) cos^2``
+    is covered by ``-3e-7``), times ``c_up``: the second reflection slot (``_DIST_GTR1``).
+  - principled transmission: exactly roughdielectric's form with ``S_t = sqrt(base_color)
+    (1-m) spec_trans`` and the relative eta ``eta`` / ``1/eta``.  Thin transmission:
+    ``spec_trans base_color (1-F) D_s(H') G_s/(4 cos_i)`` with ``H'`` the half-vector of the
+    light mirrored at the surface: the reflection-lobe bound of the mirrored light cone with
+    the scaled roughness ``(0.65 eta - 0.35) r`` (``_DIST_GGX_MIRROR``).  Thin diffuse
+    transmission: ``(1-t) diff_trans/2 rho/pi cos`` on the other side (``kdt``).
+  - ``mask`` / ``twosided`` / ``bumpmap`` / ``normalmap`` around them as above (weights scale
+    every coefficient); ``blendbsdf`` with a principled part and another non-zero part:
+    unbounded (the blend's diffuse probe would include principled's glossy lobes, and the
+    lobes exceed the row's slots).
 * scenes whose table needs none of the extended slots (no second / transmission lobe, no bump)
   keep the plain :class:`PointMaterial` and the original kernels.
 
-Fallback rule: any other BSDF (unknown class, e.g. ``hair``, ``principled``, ``principledthin``,
-``measured``) gets ``+inf`` -- the cut search then refines it to exact leaves -- and its class name
+Fallback rule: any other BSDF (unknown class, e.g. ``hair``, ``measured``, or a blend
+containing ``principled``) gets ``+inf`` -- the cut search then refines it to exact leaves -- and its class name
 (the innermost unbounded one for composites) is recorded in ``MaterialTable.unbounded`` so the
 integrator can warn.  Exception: a BSDF whose flags hold only
 diffuse reflection is bounded like ``diffuse`` (measured ``k``, ``tau = 1``) *if* it passes a
@@ -752,7 +785,8 @@ class _PMPrMeta(_PMExtMeta):
     @property
     def DRJIT_STRUCT(cls):  # noqa: N802
         d = dict(_PMExtMeta.DRJIT_STRUCT.fget(cls))
-        d.update({"fw": mi.Color3f, "f0": mi.Color3f, "kdt": mi.Color3f, "kdw": mi.Color3f})
+        d.update({"fw": mi.Color3f, "f0": mi.Color3f, "kdt": mi.Color3f, "kdw": mi.Color3f,
+                  "ksh": mi.Color3f})
         return d
 
 
@@ -762,14 +796,15 @@ class PointMaterialPr(PointMaterialExt, metaclass=_PMPrMeta):
     Extra fields: the first reflection lobe's Fresnel is bounded by
     ``ks F_diel(cos_d, eta) + (fw w(cos_d) + f0)`` (``w``: the Schlick weight; fw / f0 already
     carry the lobe's geometric factor); kdt: diffuse transmission (``M <= kdt * cos`` on the
-    other side); kdw: Disney diffuse Schlick-weight part (``M_diff <= (kd + kdw w(c_up)) c_up``).
+    other side); kdw: Disney diffuse Schlick-weight part (``M_diff <= (kd + kdw w(c_up)) c_up``);
+    ksh: sheen (``M_sheen <= ksh w(cos_d) c_up``, cos_d: lower bound of wo.H).
     Slot 2 may be ``_DIST_GTR1`` (clearcoat, Schlick Fresnel of ``R0 = -eta2``
     when ``eta2 < 0``), the transmission slot ``_DIST_GGX_MIRROR`` (thin transmission).
     """
 
-    def __init__(self, fw=None, f0=None, kdt=None, kdw=None, **kw):
+    def __init__(self, fw=None, f0=None, kdt=None, kdw=None, ksh=None, **kw):
         super().__init__(**kw)
-        self.fw, self.f0, self.kdt, self.kdw = fw, f0, kdt, kdw
+        self.fw, self.f0, self.kdt, self.kdw, self.ksh = fw, f0, kdt, kdw, ksh
 
 
 def _g1_over_4cos(dist, au, av, wi, iso=None):
@@ -921,7 +956,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
     au, av = _calc_dist_params(aniso, rough)
     g, amax = spec_geom(au, av)
     out = dict(ks2=zero3, alpha2=mi.Float(1.0), dist2=mi.UInt32(0), eta2=mi.Float(0.0),
-               kdt=zero3, kdw=zero3, fw=zero3, f0=zero3, alpha=amax,
+               kdt=zero3, kdw=zero3, ksh=zero3, fw=zero3, f0=zero3, alpha=amax,
                dist=mi.UInt32(_DIST_GGX))
     if not thin:
         metallic, st = f1("metallic"), f1("spec_trans")
@@ -938,8 +973,8 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
             * (amax / dr.minimum(au, av)) * _SPEC_MARGIN
         kt = dr.sqrt(abc) * w_bsdf * g_t
         if side == "front":
-            out["kd"] = (dr.abs(w_brdf) * abc * dr.inv_pi * lerp_up
-                         + dr.abs(sheen * (1 - metallic)) * c_sheen)
+            out["kd"] = dr.abs(w_brdf) * abc * dr.inv_pi * lerp_up
+            out["ksh"] = dr.abs(sheen * (1 - metallic)) * c_sheen
             out["kdw"] = dr.abs(w_brdf) * abc * dr.inv_pi * lerp_w
             out["ks"] = mi.Color3f(dr.abs((1 - metallic) * (1 - spec_tint)) * g)
             out["eta"] = eta
@@ -968,8 +1003,8 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
         st, eta_t = f1("spec_trans"), f1("eta", 1.5)
         dt = f1("diff_trans") * 0.5
         w_brdf = (1 - st) * (1 - dt)
-        out["kd"] = (dr.abs(w_brdf) * abc * dr.inv_pi * lerp_up
-                     + dr.abs(sheen * w_brdf) * c_sheen)
+        out["kd"] = dr.abs(w_brdf) * abc * dr.inv_pi * lerp_up
+        out["ksh"] = dr.abs(sheen * w_brdf) * c_sheen
         out["kdw"] = dr.abs(w_brdf) * abc * dr.inv_pi * lerp_w
         out["ks"] = mi.Color3f(dr.abs(st * (1 - spec_tint)) * g)
         out["eta"] = dr.select(eta_t > 0, eta_t, 0.0)
@@ -1055,8 +1090,8 @@ def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
                  eta=mi.Float(eta), ks2=mi.Color3f(ks2), alpha2=mi.Float(amax2), dist2=dist2,
                  eta2=mi.Float(eta2), kt=mi.Color3f(kt), alpha_t=mi.Float(amaxt), dist_t=distt,
                  eta_t=mi.Float(etat), fw=mi.Color3f(0.0), f0=mi.Color3f(0.0),
-                 kdt=mi.Color3f(0.0), kdw=mi.Color3f(0.0))
-        scaled = ("kd", "ks", "ks2", "kt", "fw", "f0", "kdt", "kdw")
+                 kdt=mi.Color3f(0.0), kdw=mi.Color3f(0.0), ksh=mi.Color3f(0.0))
+        scaled = ("kd", "ks", "ks2", "kt", "fw", "f0", "kdt", "kdw", "ksh")
         for r, pb, thin, side, w in table.principled:
             m = active & (row == r)
             vals, unb_p = _principled_point(pb, thin, side, si, wi, iso, m)
@@ -1171,6 +1206,7 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
     if pr:    # principled Fresnel: + (fw w(cos_d) + f0), both decreasing in cos_d
         w_d = _schlick_w(cos_d) * (1 + 1e-4)
         spec += (pm.fw * w_d + pm.f0) * d_up
+        res += pm.ksh * (w_d * dr.maximum(cos_up, 0.0))        # sheen: Fd = w(cos_d)
     res += dr.select(refl, spec, 0.0)
     if ext:
         # second reflection lobe: same half-vector cone, its own alpha / Fresnel

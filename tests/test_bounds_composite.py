@@ -1,6 +1,7 @@
 """Falsification tests of the M bounds of composite / transmissive BSDFs (lightcuts_mi.bounds):
 roughdielectric (reflection + transmission), thindielectric, mask, blendbsdf, bumpmap,
-normalmap, pplastic, principled(thin) and nestings of them with twosided.
+normalmap, pplastic and nestings of them with twosided (principled, principledthin:
+tests/test_bounds_principled.py).
 
 Same style as tests/test_bounds.py (whose helpers are reused): random BSDF parameters, points,
 boxes of light positions; Mitsuba's ``bsdf.eval`` of directions inside a box must never exceed

@@ -156,3 +156,31 @@ def test_coarsened_start_cuts_trace_fewer_rays_same_accuracy():
     assert i_on.stats["shadow_rays"] < i_off.stats["shadow_rays"]
     e_on, e_off = _lit_rel(on, bf), _lit_rel(off, bf)
     assert np.percentile(e_on, 95) <= np.percentile(e_off, 95) + 0.005
+
+
+@pytest.mark.parametrize("mode", ["none", "spatial", "sharing", "reconstruction"])
+def test_one_light_of_each_kind(mode):
+    """Trees of a single node (one point light, one directional light, one area VPL)."""
+    scene = mi.load_dict({
+        "type": "scene",
+        "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale(4),
+                  "bsdf": {"type": "diffuse"}},
+        "box": {"type": "cube", "to_world": mi.ScalarTransform4f().translate([0, 0, 1])
+                .scale(0.5), "bsdf": {"type": "diffuse"}},
+        "lamp": {"type": "rectangle", "to_world": mi.ScalarTransform4f().translate([0, 0, 3])
+                 .scale(0.2) @ mi.ScalarTransform4f().rotate([1, 0, 0], 180),
+                 "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 5.0}}},
+        "bulb": {"type": "point", "position": [1.5, 1.5, 2.0], "intensity": 3.0},
+        "sun": {"type": "directional", "direction": [0.3, 0.2, -1.0], "irradiance": 1.0},
+        "sensor": {"type": "perspective", "fov": 60,
+                   "to_world": mi.ScalarTransform4f().look_at([0, -6, 5], [0, 0, 0], [0, 0, 1]),
+                   "film": {"type": "hdrfilm", "width": 24, "height": 16}},
+    })
+    params = {"area_vpls": 1, "indirect_vpls": 0}
+    bf = np.array(mi.load_dict({"type": "vpl", **params}).render(scene, seed=0, spp=1))
+    img, integ = _render(scene, mode, **params)
+    assert integ.stats["vpls_by_kind"] == {"omni": 1, "oriented": 1, "directional": 1}
+    if mode == "reconstruction":   # interpolates visibility between block corners
+        assert np.isfinite(img).all() and abs(img.mean() / bf.mean() - 1) < 0.02
+    else:                          # leaves are exact
+        np.testing.assert_allclose(img, bf, rtol=1e-4, atol=1e-6)

@@ -79,7 +79,7 @@ share work (:mod:`lightcuts_mi.coherence`).
        ``reconstruction``
    * - max_cut_size
      - int
-     - 1000
+     - 1000 (4000 with ``error_bound="total"``)
      - largest cut per shading point; a point that reaches it before every node meets
        the threshold is counted (``cut_limited_points``) and, above 10% of the points, a
        warning says to raise it (the 516K-VPL Hall: 76% at 1000, ~4000 needed)
@@ -146,6 +146,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
     #: share of points at max_cut_size above which a render warns (points on an area light's
     #: own plane reach it by design: 1-3% of the Cornell box's and the Room's points)
     LIMITED_WARN = 0.10
+    #: default max_cut_size per error_bound: the sum of bounds takes larger cuts (measured:
+    #: ~2700 nodes on Veach's scene with 9K VPLs, where 1000 left 96% of the points capped)
+    MAX_CUT = {"node": 1000, "total": 4000}
 
     def __init__(self, props: "mi.Properties"):
         super().__init__(props)
@@ -156,8 +159,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.error_threshold = prop(props, "error_threshold", 0.02, float)
         if not (self.error_threshold >= 0.0):
             raise ValueError(f"parameter 'error_threshold' must be >= 0 (got {self.error_threshold})")
-        self.max_cut_size = prop_int(props, "max_cut_size", 1000, minimum=1)
         self.error_bound = prop(props, "error_bound", "node", str)
+        self.max_cut_size = prop_int(props, "max_cut_size", self.MAX_CUT[self.error_bound]
+                                     if self.error_bound in self.MAX_CUT else 1000, minimum=1)
         if self.error_bound not in CutSearch.ERROR_BOUNDS:
             raise ValueError(f"parameter 'error_bound': unknown value {self.error_bound!r}; "
                              "accepted: " + ", ".join(CutSearch.ERROR_BOUNDS))
