@@ -235,8 +235,12 @@ class SpatialCoherence:
     OVER_CUT_STRIDE = 16
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
-                 n_covered: int, batch_points: int):
+                 n_covered: int, batch_points: int, estimator=None):
         self.search = search
+        #: the stochastic estimator: a cluster's common cut is then every member's cut as
+        #: it is (any cut is an unbiased stratification), the search runs once per cluster
+        self.estimator = estimator
+        self.key = 0   #: the estimator's random key of the current pass
         self.opts = opts
         self.batch_points = batch_points
         bbox = scene.bbox()
@@ -274,8 +278,9 @@ class SpatialCoherence:
         self._cursor = 0
         pos = np.empty(o.size, np.int64)
         pos[o] = np.arange(o.size)               # sorted position of each point
-        multi = np.flatnonzero(cl.size >= 2)
-        singles = cl.rep[cl.size < 2]            # the points of the one-point clusters
+        share = self.estimator is not None      # (a one-point cluster shares with itself)
+        multi = np.flatnonzero(cl.size >= (1 if share else 2))
+        singles = cl.rep[cl.size < (1 if share else 2)]   # the points of one-point clusters
         st["clusters"] += int(multi.size)
         st["singletons"] += int(singles.size)
         st["clustered_points"] += int(cl.size[multi].sum())
@@ -306,7 +311,7 @@ class SpatialCoherence:
             res = s.search(pts.take(u32(r)), keep_cuts=True, probe=probe, cell=cell,
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
             self._rep_total[a:a + m.size] = np.asarray(res.radiance_mean())[:m.size]
-            if exact:
+            if exact and not share:
                 self._put(pos[r], res)
                 self._rep_share(res, m.size, r.size)
             for k, e in res.cuts.items():   # the representatives' cuts only
@@ -323,7 +328,10 @@ class SpatialCoherence:
                 res = s.search(pts.take(u32(r)))
                 self._put(pos[r], res)
                 self._rep_share(res, 0, r.size)
-        self._done[pos[roots if exact else singles]] = True
+        if not share:
+            self._done[pos[roots if exact else singles]] = True
+        else:
+            st["rep_nodes"] += s.counters["nodes_evaluated"] - n0
         for k, (rp, nd) in parts.items():
             if not rp:
                 continue
@@ -391,17 +399,18 @@ class SpatialCoherence:
         dr.eval(out)
         return out[0], out[1], first
 
-    def _start(self, clusters: np.ndarray, mpts: ShadingPoints) -> dict:
+    def _start(self, clusters: np.ndarray, mpts: ShadingPoints, coarsen: bool = True) -> dict:
         """Start entries of a batch of members: the common cut of each one's cluster,
         coarsened where the member's own bounds allow (:meth:`_coarsen`)."""
         s = self.search
         local = self._local[clusters]
         start = {}
-        pdata = s.point_data(mpts) if self.opts.coarsen else None
+        coarsen &= self.opts.coarsen
+        pdata = s.point_data(mpts) if coarsen else None
         for kind in s.trees:
             off, nodes = self._cuts[kind]   # every common cut covers every tree
             rank, node, first = self._expand(off, nodes, local)
-            if self.opts.coarsen:
+            if coarsen:
                 rank, node = self._coarsen(kind, pdata, local, rank, node, first)
             start[kind] = (rank, node)
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
@@ -450,6 +459,13 @@ class SpatialCoherence:
         base = index_range(a, pts.count)
         out = {f: dr.gather(type(v), v, base) for f, v in self._result.items()}
         todo = np.flatnonzero(~self._done[a:a + pts.count])
+        if self.estimator is not None:   # every point estimated from its cluster's cut
+            start = self._start(self._cluster[a:a + pts.count], pts, coarsen=False)
+            radiance, rays, size = self.estimator.estimate(pts, start, self.key)
+            st["shared_cut_entries"] = st.get("shared_cut_entries", 0) + \
+                sum(dr.width(p) for p, _ in start.values())
+            return CutResult(radiance, dr.zeros(mi.Float, pts.count), size, rays,
+                             dr.zeros(mi.UInt32, pts.count))
         if todo.size:
             mpts = pts.take(u32(todo))
             start = self._start(self._cluster[a:a + pts.count][todo], mpts)

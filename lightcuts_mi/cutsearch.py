@@ -30,7 +30,8 @@ import mitsuba as mi
 import numpy as np
 
 from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, vec3
-from .bounds import dist2_to_box, g_upper, has_glossy, m_upper, point_material
+from .bounds import _cos_cone_box as cos_cone_box
+from .bounds import box_cos_bound, dist2_to_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import ShadingPoints, exact_sum, light_terms
 from .vpls import PointLights
@@ -119,7 +120,7 @@ class CutSearch:
     MIN_SCALE = 1e-6  #: lowest node threshold (relative) of error_bound="total"
 
     def __init__(self, scene: "mi.Scene", trees: dict, materials, error_threshold: float,
-                 max_cut_size: int, error_bound: str = "node"):
+                 max_cut_size: int, error_bound: str = "node", visibility: bool = True):
         self.scene = scene
         self.trees = trees
         self.materials = materials
@@ -130,6 +131,9 @@ class CutSearch:
             raise ValueError(f"parameter 'error_bound': unknown value {error_bound!r}; "
                              f"accepted: {', '.join(self.ERROR_BOUNDS)}")
         self.error_bound = error_bound
+        #: False: no shadow rays, every representative counts as visible (the cuts of the
+        #: stochastic estimator, which traces its own rays, are chosen so)
+        self.visibility = visibility
         self._counters = {"nodes_evaluated": 0, "steps": 0}
         self._counters.update(shadow_rays=0, shadow_rays_reused=0, limited_points=0,
                               exact_points=0)
@@ -160,12 +164,7 @@ class CutSearch:
         box's farthest corner (the geometry-based adjustment of a common cut, after the
         sketch's smallest G_up over the 8 corners: d_min to a light box is convex, so its
         maximum over the cell is at a corner)."""
-        x = dr.gather(mi.Point3f, pdata["x"], point)
-        bmin = dr.gather(mi.Vector3f, tree.bmin, node)
-        bmax = dr.gather(mi.Vector3f, tree.bmax, node)
-        axis = dr.gather(mi.Vector3f, tree.axis, node)
-        cos_half = dr.gather(mi.Float, tree.cos_half, node)
-        clamp = dr.gather(mi.Float, tree.clamp, node)
+        x, bmin, bmax, axis, cos_half, clamp = self._node(tree, pdata, point, node)
         g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
         if cell is not None and tree.kind != "directional":
             # the distance term of the cell corner farthest from the cluster (the maximum
@@ -178,17 +177,55 @@ class CutSearch:
                 corner = mi.Point3f(*(hi[i] if (c >> i) & 1 else lo[i] for i in range(3)))
                 d2c = dr.maximum(d2c, dist2_to_box(corner, bmin, bmax))
             g_up = dr.select(d2x > 0, g_up * (d2x / d2c), g_up)
+        m_up = self._m_up(tree, pdata, point, x, bmin, bmax)
+        I = dr.gather(mi.Color3f, tree.intensity, node)
+        leaf = node < tree.n_lights
+        err = dr.select(leaf | ~(_mean(I) > 0), 0.0, _mean(mi.Color3f(m_up) * I) * g_up)
+        return dr.select(dr.isnan(err), dr.inf, err)
+
+    @staticmethod
+    def _node(tree: DeviceTree, pdata: dict, point, node) -> tuple:
+        """The point's position and the node's box, cone and clamp, per entry."""
+        return (dr.gather(mi.Point3f, pdata["x"], point),
+                dr.gather(mi.Vector3f, tree.bmin, node), dr.gather(mi.Vector3f, tree.bmax, node),
+                dr.gather(mi.Vector3f, tree.axis, node), dr.gather(mi.Float, tree.cos_half, node),
+                dr.gather(mi.Float, tree.clamp, node))
+
+    def _m_up(self, tree: DeviceTree, pdata: dict, point, x, bmin, bmax) -> "mi.Color3f":
+        """``M_up``: the material bound over the node's box of directions at the point."""
         if tree.kind == "directional":
             rmin, rmax = bmin, bmax
         else:
             rmin, rmax = bmin - mi.Vector3f(x), bmax - mi.Vector3f(x)
         pm = dr.gather(type(pdata["pm"]), pdata["pm"], point)
-        m_up = m_upper(pm, dr.gather(mi.Vector3f, pdata["n"], point),
-                       dr.gather(mi.Vector3f, pdata["wo"], point), rmin, rmax, self.glossy)
+        return mi.Color3f(m_upper(pm, dr.gather(mi.Vector3f, pdata["n"], point),
+                                  dr.gather(mi.Vector3f, pdata["wo"], point), rmin, rmax,
+                                  self.glossy))
+
+    def importance(self, tree: DeviceTree, pdata: dict, point, node) -> "mi.Float":
+        """Importance of the entries (point, node) for sampling a light below a node
+        (stochastic lightcuts): ``M_up I G_w``, with ``G_w`` the geometric bound with the
+        distance to the box's centre clamped below by half its diagonal (pbrt-v4's
+        ``LightBounds::Importance``: a point inside or near the box gets no infinite
+        weight), times the cone cosine bound for oriented lights, and the node's clamp.
+        It is > 0 wherever a light of the node can contribute (M_up and the cosine
+        bounds dominate the exact terms); where the material has no bound, ``I G_w``."""
+        x, bmin, bmax, axis, cos_half, clamp = self._node(tree, pdata, point, node)
+        if tree.kind == "directional":
+            g = mi.Float(1.0)
+        else:
+            c = (bmin + bmax) * 0.5
+            d2 = dr.maximum(dr.squared_norm(mi.Vector3f(x) - c),
+                            0.25 * dr.squared_norm(bmax - bmin))
+            g = dr.rcp(d2)
+            if tree.kind == "oriented":
+                xv = mi.Vector3f(x)
+                g *= cos_cone_box(box_cos_bound(xv - bmax, xv - bmin, axis), cos_half)
+            g = dr.minimum(g, clamp)
         I = dr.gather(mi.Color3f, tree.intensity, node)
-        leaf = node < tree.n_lights
-        err = dr.select(leaf | ~(_mean(I) > 0), 0.0, _mean(mi.Color3f(m_up) * I) * g_up)
-        return dr.select(dr.isnan(err), dr.inf, err)
+        m = _mean(self._m_up(tree, pdata, point, x, bmin, bmax) * I)
+        m = dr.select(dr.isfinite(m), m, _mean(I))
+        return dr.select(dr.isfinite(g), m * g, 0.0)
 
     def evaluate(self, tree: DeviceTree, pts: ShadingPoints, pdata: dict, point, node,
                  mgv_in=None, reuse=None, vis_in=None, probe: ShadingPoints | None = None,
@@ -214,9 +251,12 @@ class CutSearch:
         need = mi.Bool(True) if reuse is None else ~reuse
         j = dr.gather(mi.UInt32, tree.rep, node)
         mg, ray, act = light_terms(pts, point, tree.lights, j, need)
-        occluded = self.scene.ray_test(ray, act)
+        if self.visibility:
+            occluded = self.scene.ray_test(ray, act)
+            traced = mi.UInt32(act)
+        else:
+            occluded, traced = mi.Bool(False), dr.zeros(mi.UInt32, dr.width(point))
         vis = act & ~occluded
-        traced = mi.UInt32(act)
         if probe is not None:
             _, pray, pact = light_terms(probe, point, tree.lights, j, act & occluded)
             vis |= pact & ~self.scene.ray_test(pray, pact)
@@ -440,7 +480,7 @@ class CutSearch:
                 cuts[k] = live.take(dr.compress(live.err >= 0))
         radiance, bound, size, rays, nodes, limited = unpad(P, total, bound, size, rays, nodes,
                                                             limited)
-        if final_check:
+        if final_check and self.visibility:   # (without: the stochastic estimator's cuts)
             self._exact_unbounded(pts, pdata, limited, radiance, bound, rays)
         self._counters["shadow_rays"] += int(dr.sum(rays)[0])
         return CutResult(radiance, bound, size, rays, nodes, cuts, steps)

@@ -39,6 +39,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.batch_size = prop_int(props, "batch_size", self.DEFAULT_BATCH, minimum=1024)
         self.hide_emitters = prop(props, "hide_emitters", False, bool)
         self.stats: dict = {}
+        self._render_seed, self._pass = 0, 0   #: of the render (pass) being shaded
         self._vpl_cache = None
         #: optional ``callable(phase: str, done: int, total: int)``, told of the progress of
         #: the phases (the command line draws a progress bar with it on a terminal)
@@ -70,6 +71,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         t0 = _now()
         c0 = time.process_time()
         self.stats = {}
+        self._render_seed, self._pass = int(seed), 0
         report = self.progress or (lambda phase, done, total: None)
         with dr.suspend_grad():
             report("VPLs and light trees", 0, 1)

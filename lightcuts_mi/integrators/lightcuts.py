@@ -128,16 +128,18 @@ import numpy as np
 from ..bounds import build_material_table
 from ..coherence import MODES as COHERENCE_MODES
 from ..coherence import SpatialCoherence, SpatialOptions
-from ..cutsearch import CutSearch, DeviceTree
+from ..cutsearch import CutResult, CutSearch, DeviceTree
 from ..image_coherence import (CutSharingCoherence, ImageCoherenceOptions,
                                ReconstructionCoherence)
 from ..lighttree import build_light_tree
 from ..shading import ShadingPoints
+from ..stochastic import StochasticEstimator
 from ..vpls import VPLSet
 from ..props import prop, prop_int
 from .base import ManyLightIntegrator
 
 ACCEPTED_COHERENCE = tuple(COHERENCE_MODES) + ("reconstruction", "sharing")
+ESTIMATORS = ("bounded", "stochastic")
 
 
 class LightcutsIntegrator(ManyLightIntegrator):
@@ -170,6 +172,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
                              "coherence='reconstruction' (its interpolated nodes have no "
                              "bound); use coherence none, spatial or sharing")
         self.keep_aovs = prop(props, "aovs", False, bool)
+        self.estimator = prop(props, "estimator", "bounded", str)
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"parameter 'estimator': unknown value {self.estimator!r}; "
+                             "accepted: " + ", ".join(ESTIMATORS))
+        self.cut_size = prop_int(props, "cut_size", 32, minimum=1)
+        if self.estimator == "stochastic" and self.coherence not in ("none", "spatial"):
+            raise ValueError(f"parameter 'coherence': {self.coherence!r} is not available with "
+                             "estimator='stochastic'; accepted: none, spatial")
         d = SpatialOptions()
         self.spatial = SpatialOptions(
             grid_k=prop(props, "grid_k", d.grid_k, int),
@@ -207,8 +217,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
         return int(np.clip((self.batch_size * 64) // worst, 1024, 1 << 16))
 
     def begin_shading(self, scene, vpls, cam) -> None:
+        stochastic = self.estimator == "stochastic"
+        # stochastic: small cuts chosen without shadow rays; the estimator traces its own
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
-                                self.max_cut_size, self.error_bound)
+                                self.cut_size if stochastic else self.max_cut_size,
+                                self.error_bound, visibility=not stochastic)
+        self.sampler = StochasticEstimator(self.search, scene) if stochastic else None
+        self._key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) \
+            & 0xFFFFFFFF
         self._cut_sum = 0
         self._cut_max = 0
         self._points = 0
@@ -221,7 +237,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
             covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])) \
                 if cam.points else np.zeros(0)
             self.strategy = SpatialCoherence(self.search, scene, self.spatial, covered.size,
-                                             self.points_per_batch(vpls))
+                                             self.points_per_batch(vpls), self.sampler)
+            self.strategy.key = self._key
         elif self.coherence in ("reconstruction", "sharing"):
             cls = ReconstructionCoherence if self.coherence == "reconstruction" \
                 else CutSharingCoherence
@@ -232,7 +249,15 @@ class LightcutsIntegrator(ManyLightIntegrator):
         return self.strategy.order(pts) if self.strategy is not None else pts
 
     def shade_points(self, scene, vpls: VPLSet, pts: ShadingPoints) -> "mi.Color3f":
-        res = self.strategy.shade(pts) if self.strategy is not None else self.search.search(pts)
+        if self.strategy is not None:
+            res = self.strategy.shade(pts)
+        elif self.sampler is not None:
+            res = self.search.search(pts, keep_cuts=True)
+            cuts = {k: (e.point, e.node) for k, e in res.cuts.items()}
+            radiance, rays, size = self.sampler.estimate(pts, cuts, self._key)
+            res = CutResult(radiance, res.bound, size, rays, res.nodes)
+        else:
+            res = self.search.search(pts)
         self._record(pts, res)
         return res.radiance
 
@@ -256,8 +281,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "avg_cut_size": self._cut_sum / max(self._points, 1),
             "max_cut_size_seen": self._cut_max,
             "nodes_evaluated": c["nodes_evaluated"],
-            "shadow_rays": c["shadow_rays"],
+            "shadow_rays": c["shadow_rays"] + (self.sampler.rays if self.sampler else 0),
             "shadow_rays_reused": c["shadow_rays_reused"],
+            "estimator": self.estimator,
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
@@ -270,7 +296,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
             self.stats["spatial"] = st
         elif self.strategy is not None:
             self.stats[self.coherence] = dict(self.strategy.stats)
-        if c["unbounded_points"]:
+        stochastic = self.sampler is not None   # (its cuts are capped by design, unbiased)
+        if c["unbounded_points"] and not stochastic:
             import warnings
 
             seen = ", ".join(f"{name} ({n:,} points)" for name, n in
@@ -281,7 +308,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
                           f"{self.max_cut_size} are summed exactly over all VPLs (as slow as "
                           "the vpl integrator there)")
         limited = (c["limited_points"] - c["exact_points"]) / max(self._points, 1)
-        if limited > self.LIMITED_WARN:
+        if limited > self.LIMITED_WARN and not stochastic:
             import warnings
 
             warnings.warn(f"lightcuts: {c['limited_points'] - c['exact_points']:,} of "
@@ -291,7 +318,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
                           "bounded by the threshold there; raise max_cut_size")
         h, w, spp = self._shape
         px = max(w * h, 1)
-        self.stats["shadow_rays_per_pixel"] = c["shadow_rays"] / px
+        self.stats["shadow_rays_per_pixel"] = self.stats["shadow_rays"] / px
         self.stats["nodes_per_pixel"] = c["nodes_evaluated"] / px
         if self._aov is not None:
             self.aov_images = {k: np.array(v).reshape(h, w) / spp for k, v in self._aov.items()}
