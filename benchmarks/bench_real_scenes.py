@@ -17,7 +17,7 @@ import sys
 import lightcuts_mi  # noqa: F401
 import mitsuba as mi
 
-COLS = ("scene", "mode", "time", "speedup_vpl", "time_vs_none", "rays_vs_none", "cut",
+COLS = ("scene", "mode", "time", "speedup_vpl", "time_vs_none", "cpu_vs_none", "rays_vs_none", "cut",
         "within_2pct", "err_mean", "err_p95", "limited")
 
 

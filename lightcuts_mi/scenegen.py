@@ -8,8 +8,9 @@ demand, as binary PLY, into ``scenes/generated/`` (not committed) by :func:`ensu
     scene = mi.load_file("scenes/room.xml")
 
 or ``python scenes/make_scenes.py`` (``--force`` rewrites them). Anything that loads
-``room.xml``/``hall.xml`` calls :func:`ensure` (or :func:`ensure_for` with the XML's path)
-first; :func:`lightcuts_mi.scene_io.load_scene` does not.
+``room.xml``/``hall.xml``/``bulbs.xml``/``bulbs_mesh.xml`` calls :func:`ensure` (or
+:func:`ensure_for` with the XML's path) first; :func:`lightcuts_mi.scene_io.load_scene`
+does not.
 
 =========  ===========  ===================================================================
 scene      triangles    what
@@ -23,6 +24,12 @@ scene      triangles    what
                         roof strip (the environment map shines in); sixteen sphere lamps
 ``lights`` (none)       ``lights_{disk,cylinder,sphere}.xml``: analytic shapes only, no PLY;
                         :func:`lights_xml` writes their lamps (equal total power)
+``bulbs``  68K          a night street (facades with windows, a theatre with a marquee and a
+                        sign, awnings, cars, lamp posts, benches, a wet road) lit by 2,194
+                        bulbs on festoon strings and the marquee, each its own sphere emitter
+                        (``generated/bulbs_lights.xml``: :data:`SCENE_FILES`); ``bulbs_mesh``
+                        (244K): the same street, all bulbs in one mesh emitter.
+                        :func:`bulbs_xml` writes both XML files
 =========  ===========  ===================================================================
 
 Everything here is numpy and the standard library (no Mitsuba), vectorised: the meshes
@@ -39,6 +46,7 @@ import math
 import os
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -46,7 +54,8 @@ import numpy as np
 
 __all__ = ["Mesh", "SCENES", "GENERATED", "scene_meshes", "triangle_counts", "ensure",
            "ensure_for", "write_ply", "read_ply_counts", "lights_xml", "write_lights_xml",
-           "LIGHT_SHAPES", "LAMP_POWER", "main"]
+           "LIGHT_SHAPES", "LAMP_POWER", "SCENE_FILES", "street_bulbs", "bulbs_xml",
+           "write_bulbs_xml", "main"]
 
 #: format version of the stamp files; the stamp also holds a hash of this module's source,
 #: so any edit of the generator makes ensure() regenerate the meshes
@@ -870,10 +879,441 @@ def hall_meshes() -> dict:
     return {k: Mesh.merge(v) for k, v in g.items()}
 
 
+# ============================================================================= bulbs
+
+#: the night street of ``bulbs.xml`` / ``bulbs_mesh.xml``: a street along -z between two
+#: rows of facades (x = -+STREET_FACADE), the road (|x| < STREET_ROAD) between raised
+#: sidewalks, a closing building at z = STREET_END
+STREET_ROAD, STREET_FACADE, STREET_CURB, STREET_END, STREET_NEAR = 4.0, 6.5, 0.15, -44.0, 8.0
+#: festoon strings across the street: their z, anchor x, anchor heights (alternating per
+#: side), sag at mid-span, bulbs per string and how far a bulb hangs below its wire
+FESTOON_Z = tuple(2.0 - 0.9 * k for k in range(43))
+FESTOON_X, FESTOON_Y, FESTOON_SAG, FESTOON_BULBS, FESTOON_DROP = 6.35, (5.5, 6.1), 0.7, 42, 0.09
+#: the theatre on the right side: its z range, the marquee canopy (x0, x1, y0, y1, z0, z1)
+THEATRE = (-20.0, -8.0)
+MARQUEE = (3.7, STREET_FACADE, 3.5, 4.1, -18.5, -9.5)
+#: the theatre's blade sign (x0, x1, y0, y1), half thickness (it stands at _festoon_sign_z())
+SIGN, SIGN_HALF_T = (5.0, STREET_FACADE, 4.6, 10.6), 0.1
+#: every bulb: its radius; radiance scale of a warm-white bulb, the colours
+BULB_RADIUS = 0.035
+BULB_RADIANCE = 50.0
+BULB_WARM = (1.0, 0.72, 0.42)
+BULB_COLOURS = ((1.0, 0.03, 0.02), (0.05, 1.0, 0.08), (0.06, 0.15, 1.0), (1.0, 0.35, 0.02),
+                (1.0, 0.04, 0.6))
+#: icosphere subdivision of a bulb in bulbs_mesh.xml (80 triangles)
+BULB_ICO_LEVEL = 1
+
+
+def _festoon_sign_z() -> float:
+    """z of the theatre's blade sign: midway between the two strings around the theatre's
+    middle, so no string runs through it."""
+    z = np.array(FESTOON_Z)
+    mid = sum(THEATRE) / 2
+    k = int(np.argmin(np.abs(z - mid)))
+    k2 = k + 1 if z[k] > mid else k - 1
+    return float((z[k] + z[k2]) / 2)
+
+
+def _festoon_wire(k: int, t):
+    """Points at parameters ``t`` (0: left anchor, 1: right) of string ``k``: a parabolic
+    catenary between the two facades."""
+    t = np.asarray(t, np.float64)
+    yl, yr = FESTOON_Y[k % 2], FESTOON_Y[(k + 1) % 2]
+    y = yl + (yr - yl) * t - 4 * FESTOON_SAG * t * (1 - t)
+    return np.stack([FESTOON_X * (2 * t - 1), y, np.full_like(t, FESTOON_Z[k])], -1)
+
+
+def street_bulbs() -> dict:
+    """The bulbs of the night street: ``center`` (K,3), ``radiance`` (K,3) RGB and
+    ``festoon`` (K,) bool (hanging from a string; the others sit on the theatre's marquee
+    and sign). Deterministic (a fixed seed)."""
+    rng = np.random.default_rng(20250601)
+    r = BULB_RADIUS
+    warm = np.array(BULB_WARM)
+    colours = np.array(BULB_COLOURS)
+    cen, rad = [], []
+    # festoons: 30% of the strings are coloured (a repeating pattern of 2-5 colours)
+    t = (np.arange(FESTOON_BULBS) + 0.5) / FESTOON_BULBS
+    for k in range(len(FESTOON_Z)):
+        c = _festoon_wire(k, t) - [0, FESTOON_DROP, 0]
+        if rng.random() < 0.3:
+            pat = colours[rng.permutation(len(colours))[:rng.integers(2, 6)]]
+            col = pat[np.arange(FESTOON_BULBS) % len(pat)]
+        else:
+            col = np.broadcast_to(warm, (FESTOON_BULBS, 3))
+        cen.append(c)
+        rad.append(col * rng.uniform(0.8, 1.2, (FESTOON_BULBS, 1)))
+    n_festoon = sum(len(c) for c in cen)
+    # theatre marquee: rows under the canopy, on its front and on its ends (brighter warm)
+    x0, x1, y0, y1, z0, z1 = MARQUEE
+    e = r + 0.005
+    X, Z = np.meshgrid(np.linspace(x0 + 0.3, x1 - 0.55, 4), np.linspace(z0 + 0.2, z1 - 0.2, 35),
+                       indexing="ij")
+    m = [np.stack([X.ravel(), np.full(X.size, y0 - e), Z.ravel()], -1)]
+    Y, Z = np.meshgrid([y0 + 0.15, y1 - 0.15], np.linspace(z0 + 0.15, z1 - 0.15, 40), indexing="ij")
+    m.append(np.stack([np.full(Y.size, x0 - e), Y.ravel(), Z.ravel()], -1))
+    for zz in (z0 - e, z1 + e):
+        Y, X = np.meshgrid([y0 + 0.15, y1 - 0.15], np.linspace(x0 + 0.15, x1 - 0.2, 10), indexing="ij")
+        m.append(np.stack([X.ravel(), Y.ravel(), np.full(X.size, zz)], -1))
+    # the blade sign: bulbs around its border on both faces
+    zs, (sx0, sx1, sy0, sy1) = _festoon_sign_z(), SIGN
+    a, b = sx1 - sx0 - 0.2, sy1 - sy0 - 0.2
+    s = np.linspace(0, 2 * (a + b), 64, endpoint=False)
+    px = np.where(s < a, s, np.where(s < a + b, a, np.where(s < 2 * a + b, 2 * a + b - s, 0)))
+    py = np.where(s < a, 0, np.where(s < a + b, s - a, np.where(s < 2 * a + b, b, 2 * (a + b) - s)))
+    for zz in (zs - SIGN_HALF_T - e, zs + SIGN_HALF_T + e):
+        m.append(np.stack([sx0 + 0.1 + px, sy0 + 0.1 + py, np.full(len(s), zz)], -1))
+    m = np.concatenate(m)
+    cen.append(m)
+    rad.append(np.broadcast_to(warm * 1.3, m.shape) * rng.uniform(0.9, 1.1, (len(m), 1)))
+    center = np.concatenate(cen)
+    festoon = np.arange(len(center)) < n_festoon
+    return {"center": center, "radiance": BULB_RADIANCE * np.concatenate(rad), "festoon": festoon}
+
+
+
+def _icosphere(level: int) -> Mesh:
+    """A unit icosphere (20 * 4^level triangles, vertices on the sphere, outward normals)."""
+    p = (1 + 5 ** 0.5) / 2
+    v = [(-1, p, 0), (1, p, 0), (-1, -p, 0), (1, -p, 0), (0, -1, p), (0, 1, p), (0, -1, -p),
+         (0, 1, -p), (p, 0, -1), (p, 0, 1), (-p, 0, -1), (-p, 0, 1)]
+    v = [np.array(x, np.float64) / np.linalg.norm(x) for x in v]
+    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+         (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+         (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    for _ in range(level):
+        mid, g = {}, []
+
+        def m(i, j):
+            key = (min(i, j), max(i, j))
+            if key not in mid:
+                mid[key] = len(v)
+                v.append(_unit(v[i] + v[j]))
+            return mid[key]
+
+        for a, b, c in f:
+            ab, bc, ca = m(a, b), m(b, c), m(c, a)
+            g += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        f = g
+    v = np.array(v)
+    return _finish(v, v.copy(), np.array(f, np.int64))
+
+
+def bulb_mesh() -> Mesh:
+    """All bulbs of :func:`street_bulbs` as icospheres in one mesh, each scaled to the
+    analytic sphere's area (so one radiance emits the same power)."""
+    ico = _icosphere(BULB_ICO_LEVEL)
+    a, b, c = (ico.v[ico.f[:, i]] for i in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    s = BULB_RADIUS * math.sqrt(4 * math.pi / area)
+    return place(ico, street_bulbs()["center"], s=s)
+
+
+def bulb_mesh_radiance() -> tuple:
+    """The one radiance of bulbs_mesh.xml's emitter: the bulbs' mean (equal areas: the same
+    total power as bulbs.xml)."""
+    return tuple(float(x) for x in street_bulbs()["radiance"].mean(0))
+
+
+def _block(side: int, z0: float, z1: float, h: float, rng, g: dict, facade: str,
+           theatre: bool = False) -> None:
+    """One building's facade on ``side`` (-1 left, +1 right) from z0 to z1, ``h`` high:
+    a wall with recessed window panes and sills, a cornice, shop fronts with awnings (the
+    theatre: four glass doors, no awnings)."""
+    F = STREET_FACADE
+    xs = lambda a, b: (min(side * a, side * b), max(side * a, side * b))  # noqa: E731
+    w = z1 - z0
+    open_ = []
+    n = 4 if theatre else max(1, int((w - 0.8) / 2.2))
+    zc = z0 + w * (np.arange(n) + 0.5) / n
+    y = 3.9
+    while y + 1.7 < h - 0.9:
+        open_ += [(z - 0.55, z + 0.55, y, y + 1.7) for z in zc]
+        y += 3.0
+    ns, hw, top = (4, 0.8, 2.9) if theatre else (max(1, int((w - 1.0) / 3.5)), 1.3, 2.8)
+    zsh = z0 + w * (np.arange(ns) + 0.5) / ns
+    shop = [(z - hw, z + hw, STREET_CURB + 0.1, top) for z in zsh]
+    c0, c1 = xs(F, F + 0.4)
+    g[facade].append(_walls_with_openings("x", c0, c1, z0, z1, 0, h, open_ + shop))
+    o = np.array(open_ + shop)
+    p0, p1 = xs(F + 0.12, F + 0.16)
+    g["glass"].append(boxes(np.stack([np.full(len(o), p0), o[:, 2], o[:, 0]], -1),
+                            np.stack([np.full(len(o), p1), o[:, 3], o[:, 1]], -1)))
+    if open_:
+        o = np.array(open_)
+        s0, s1 = xs(F - 0.12, F)
+        g["trim"].append(boxes(np.stack([np.full(len(o), s0), o[:, 2] - 0.07, o[:, 0] - 0.08], -1),
+                               np.stack([np.full(len(o), s1), o[:, 2], o[:, 1] + 0.08], -1)))
+    k0, k1 = xs(F - 0.3, F)
+    g["trim"].append(boxes([[k0, h - 0.35, z0]], [[k1, h, z1]]))
+    if not theatre:
+        L, a, y_top = 1.5, 0.35, 3.15
+        cx = side * (F - 0.5 * L * math.cos(a))
+        cy = y_top - 0.5 * L * math.sin(a)
+        for z in zsh:
+            key = "awning_a" if rng.random() < 0.5 else "awning_b"
+            g[key].append(rboxes([[cx, cy, z]], [L / 2, 0.02, 1.5], 0.01, 1, R=rot_z(side * a)))
+
+
+def _car(x: float, z: float, g: dict, paint: str) -> None:
+    g[paint].append(rboxes([[x, 0.62, z], [x, 1.18, z + 0.2]], [[0.88, 0.3, 2.2], [0.76, 0.26, 1.15]],
+                           [0.12, 0.18], 3))
+    g["glass"].append(rboxes([[x, 1.2, z + 0.2]], [0.78, 0.2, 1.1], 0.12, 2))
+    wz = np.array([z - 1.4, z + 1.4, z - 1.4, z + 1.4])
+    wx = np.array([x - 0.9, x - 0.9, x + 0.72, x + 0.72])
+    g["tyres"].append(cylinders(np.stack([wx, np.full(4, 0.33), wz], -1),
+                                np.stack([wx + 0.18, np.full(4, 0.33), wz], -1), 0.33, 20))
+
+
+def street_meshes() -> dict:
+    """The night street's meshes (everything but the bulbs) by material group (see
+    ``scenes/bulbs.xml``)."""
+    rng = np.random.default_rng(20250602)
+    g = {k: [] for k in ("road", "markings", "sidewalk", "facade_a", "facade_b", "theatre",
+                         "trim", "glass", "awning_a", "awning_b", "metal", "wood", "paint",
+                         "tyres", "wire")}
+    R, F, C, Z0, Z1 = STREET_ROAD, STREET_FACADE, STREET_CURB, STREET_END, STREET_NEAR
+    g["road"].append(boxes([[-R, -0.2, Z0]], [[R, 0, Z1]]))
+    g["sidewalk"].append(boxes([[-F, -0.2, Z0], [R, -0.2, Z0]], [[-R, C, Z1], [F, C, Z1]]))
+    dz = np.arange(Z0 + 1.0, Z1 - 3.0, 6.0)
+    g["markings"].append(boxes(np.stack([np.full(len(dz), -0.06), np.zeros(len(dz)), dz], -1),
+                               np.stack([np.full(len(dz), 0.06), np.full(len(dz), 0.004), dz + 3.0], -1)))
+    g["markings"].append(boxes([[-R + 0.2, 0, Z0], [R - 0.3, 0, Z0]],
+                               [[-R + 0.3, 0.004, Z1], [R - 0.2, 0.004, Z1]]))
+    # facades: buildings of random width and height along both sides, the theatre on the
+    # right, a building closing the street
+    for side in (-1, 1):
+        spans = [(Z0, THEATRE[0]), (THEATRE[1], Z1)] if side > 0 else [(Z0, Z1)]
+        for a, b in spans:
+            z = a
+            while z < b - 0.5:
+                w = rng.uniform(6.0, 10.0)
+                z_end = b if b - (z + w) < 4.0 else z + w
+                _block(side, z, z_end, rng.uniform(9.0, 15.0), rng, g,
+                       "facade_a" if rng.random() < 0.5 else "facade_b")
+                z = z_end
+    _block(1, THEATRE[0], THEATRE[1], 13.5, rng, g, "theatre", theatre=True)
+    end = [(x - 0.6, x + 0.6, y, y + 1.7) for x in np.linspace(-5.0, 5.0, 5) for y in (3.9, 6.9)]
+    end.append((-1.5, 1.5, C + 0.1, 2.8))
+    g["facade_a"].append(_walls_with_openings("z", Z0 - 0.4, Z0, -F - 0.4, F + 0.4, 0, 11.0, end))
+    o = np.array(end)
+    g["glass"].append(boxes(np.stack([o[:, 0], o[:, 2], np.full(len(o), Z0 - 0.16)], -1),
+                            np.stack([o[:, 1], o[:, 3], np.full(len(o), Z0 - 0.12)], -1)))
+    g["trim"].append(boxes([[-F - 0.4, 10.65, Z0]], [[F + 0.4, 11.0, Z0 + 0.3]]))
+    # the theatre's marquee canopy and blade sign
+    x0, x1, y0, y1, mz0, mz1 = MARQUEE
+    zs, (sx0, sx1, sy0, sy1) = _festoon_sign_z(), SIGN
+    g["metal"].append(boxes([[x0, y0, mz0], [sx0, sy0, zs - SIGN_HALF_T]],
+                            [[x1, y1, mz1], [sx1, sy1, zs + SIGN_HALF_T]]))
+    # festoon wires with their anchors, and a socket above each hanging bulb
+    t = np.linspace(0, 1, 49)
+    for k in range(len(FESTOON_Z)):
+        P = _festoon_wire(k, t)
+        g["wire"].append(cylinders(P[:-1], P[1:], 0.005, 5, caps=False))
+    anc = np.concatenate([_festoon_wire(k, np.array([0.0, 1.0])) for k in range(len(FESTOON_Z))])
+    wall = anc * [[F / FESTOON_X, 1, 1]]                  # brackets from the wall to the wire
+    g["metal"].append(boxes(np.minimum(anc, wall) - [0, 0.03, 0.03],
+                            np.maximum(anc, wall) + [0, 0.03, 0.03]))
+    b = street_bulbs()
+    c = b["center"][b["festoon"]]
+    top = c + [0, BULB_RADIUS, 0]
+    g["wire"].append(boxes(top - [0.012, 0, 0.012], top + [0.012, FESTOON_DROP - BULB_RADIUS, 0.012]))
+    # street furniture: unlit lamp posts, benches, bollards, two parked cars
+    post = lathe([0, 0.12, 0.12, 0.07, 0.05, 0.05, 0], [0, 0, 0.4, 0.5, 4.3, 4.5, 4.5], 12)
+    pts = np.array([[s * (R + 0.35), C, z] for s in (-1, 1) for z in np.arange(-38.0, 6.0, 8.0)
+                    if not (s > 0 and MARQUEE[4] - 0.5 < z < MARQUEE[5] + 0.5)])
+    g["metal"].append(place(post, pts))
+    g["metal"].append(rboxes(pts + [0, 4.65, 0], [0.16, 0.22, 0.16], 0.03, 2))
+    bz = np.array([-30.0, -18.0, -2.0])
+    bx = -F + 0.7
+    for z in bz:
+        g["wood"].append(rboxes([[bx, C + 0.45, z], [bx - 0.25, C + 0.75, z]],
+                                [[0.22, 0.025, 0.9], [0.025, 0.2, 0.9]], 0.01, 2))
+        g["metal"].append(boxes([[bx - 0.2, C, z - 0.8], [bx - 0.2, C, z + 0.75]],
+                                [[bx + 0.2, C + 0.43, z - 0.75], [bx + 0.2, C + 0.43, z + 0.8]]))
+    bol = lathe([0, 0.09, 0.09, 0.07, 0.0], [0, 0, 0.8, 0.9, 0.95], 16)
+    g["metal"].append(place(bol, [[R + 0.3, C, z] for z in np.linspace(MARQUEE[4], MARQUEE[5], 6)]))
+    _car(-3.0, -6.0, g, "paint")
+    _car(3.0, -27.0, g, "metal")
+    return {k: Mesh.merge(v) for k, v in g.items()}
+
+
+def bulbs_meshes() -> dict:
+    """``bulbs.xml``: the street (its bulbs are analytic spheres in generated/bulbs_lights.xml)."""
+    return street_meshes()
+
+
+def bulbs_mesh_meshes() -> dict:
+    """``bulbs_mesh.xml``: the same street and all bulbs as one mesh (group ``lamps``)."""
+    return {**street_meshes(), "lamps": bulb_mesh()}
+
+
+def bulbs_lights_xml() -> str:
+    """``generated/bulbs_lights.xml``: every bulb as its own sphere with an area emitter, as
+    users write them (an include fragment of bulbs.xml, which declares the BSDF ``bulb``)."""
+    b = street_bulbs()
+    lines = ["<!-- The bulbs of bulbs.xml, written by lightcuts_mi.scenegen (do not edit). -->",
+             '<scene version="3.0.0">']
+    for c, L in zip(b["center"], b["radiance"]):
+        lines.append(f'    <shape type="sphere"><point name="center" x="{_f(c[0])}" y="{_f(c[1])}" '
+                     f'z="{_f(c[2])}"/><float name="radius" value="{_f(BULB_RADIUS)}"/><ref id="bulb"/>'
+                     f'<emitter type="area"><rgb name="radiance" value="{", ".join(_f(x) for x in L)}"/>'
+                     "</emitter></shape>")
+    lines.append("</scene>")
+    return "\n".join(lines) + "\n"
+
+
+def _rough(kind: str, alpha: float, **more) -> tuple:
+    return (kind, [("string", "distribution", "ggx"), ("float", "alpha", f"{alpha:.6g}")]
+            + [(t, n, v) for n, (t, v) in more.items()])
+
+
+def _diffuse(rgb: str) -> tuple:
+    return ("diffuse", [("rgb", "reflectance", rgb)])
+
+
+#: bulbs.xml / bulbs_mesh.xml: the BSDF of each street mesh group (type, [(tag, name, value)])
+_BULBS_BSDFS = {
+    "road": _rough("roughplastic", 0.08, int_ior=("float", "1.33"),
+                   diffuse_reflectance=("rgb", "0.04, 0.04, 0.045")),
+    "markings": _diffuse("0.65, 0.65, 0.6"),
+    "sidewalk": _diffuse("0.32, 0.31, 0.3"),
+    "facade_a": _diffuse("0.45, 0.24, 0.17"),
+    "facade_b": _diffuse("0.62, 0.57, 0.48"),
+    "theatre": _diffuse("0.55, 0.5, 0.42"),
+    "trim": _diffuse("0.7, 0.68, 0.62"),
+    "glass": _rough("roughplastic", 0.05, diffuse_reflectance=("rgb", "0.02, 0.02, 0.025")),
+    "awning_a": _diffuse("0.5, 0.08, 0.07"),
+    "awning_b": _diffuse("0.1, 0.3, 0.15"),
+    "metal": _rough("roughconductor", 0.25, material=("string", "Cr")),
+    "wood": _diffuse("0.4, 0.25, 0.13"),
+    "paint": _rough("roughplastic", 0.15, diffuse_reflectance=("rgb", "0.45, 0.04, 0.04")),
+    "tyres": _diffuse("0.03, 0.03, 0.03"),
+    "wire": _diffuse("0.03, 0.03, 0.03"),
+}
+
+
+def _bsdf_xml(bid: str) -> list[str]:
+    kind, params = _BULBS_BSDFS[bid]
+    el = [f'<{t} name="{n}" value="{v}"/>' for t, n, v in params]
+    if len(el) == 1:
+        return [f'    <bsdf type="{kind}" id="{bid}">{el[0]}</bsdf>']
+    return [f'    <bsdf type="{kind}" id="{bid}">'] + [f"        {e}" for e in el] + ["    </bsdf>"]
+
+
+#: VPLs per bulb meant for bulbs.xml (area_vpls counts VPLs per area emitter)
+BULB_VPLS = 8
+
+
+def bulbs_xml(name: str) -> str:
+    """The text of ``scenes/bulbs.xml`` (``name="bulbs"``: every bulb its own sphere
+    emitter, in the generated fragment generated/bulbs_lights.xml) or
+    ``scenes/bulbs_mesh.xml`` (``"bulbs_mesh"``: all bulbs in one mesh emitter)."""
+    if name not in ("bulbs", "bulbs_mesh"):
+        raise ValueError(f"unknown bulbs scene {name!r}; known: bulbs, bulbs_mesh")
+    b = street_bulbs()
+    n, nf = len(b["center"]), int(b["festoon"].sum())
+    street = street_meshes()
+    tri = sum(m.triangles for m in street.values())
+    lamps = bulb_mesh().triangles
+    L = bulb_mesh_radiance()
+    power = [n * math.pi * 4 * math.pi * BULB_RADIUS ** 2 * x for x in L]
+    street_text = (
+        f"a {STREET_NEAR - STREET_END:g} m street between two rows of facades (brick and plaster, "
+        "recessed dark-glass windows with sills, cornices, shop fronts under red and green "
+        "awnings) and a theatre with a marquee canopy and a blade sign; a wet road "
+        "(roughplastic, alpha 0.08), sidewalks, unlit lamp posts, benches, bollards, two parked "
+        "cars (red paint: roughplastic, alpha 0.15; chrome: roughconductor, alpha 0.25). Lit "
+        f"only by {n:,} bulbs (radius {_f(BULB_RADIUS)} m): {nf:,} hang from {len(FESTOON_Z)} "
+        "festoon strings across the street (warm white, 30% of the strings in patterns of "
+        f"coloured bulbs), {n - nf:,} sit on the theatre's marquee and sign. ")
+    if name == "bulbs":
+        head = ("Many-emitter night street: " + street_text
+                + "Each bulb is its own analytic sphere with its own area emitter, as users write "
+                "them, listed in generated/bulbs_lights.xml (an include fragment). "
+                "bulbs_mesh.xml is the same scene with all bulbs in one mesh emitter. "
+                f"{tri:,} triangles in generated/bulbs_*.ply. ")
+        vpl = (f"Intended VPLs: area_vpls={BULB_VPLS} (VPLs per area emitter: "
+               f"{n:,} x {BULB_VPLS} = {n * BULB_VPLS:,} direct).")
+    else:
+        head = ("Many-emitter night street, one mesh emitter: the scene of bulbs.xml, " + street_text
+                + f"Here all bulbs are ONE mesh (icospheres of {lamps // n} triangles, each of "
+                "its sphere's area) with one area emitter of the bulbs' mean radiance: the same "
+                f"total power, one colour. {tri + lamps:,} triangles ({lamps:,} of them bulbs) "
+                "in generated/bulbs_mesh_*.ply (the street's files: the bytes of bulbs.xml's). ")
+        vpl = (f"Intended VPLs: area_vpls={n * BULB_VPLS:,} (all on the one emitter: as many "
+               f"as bulbs.xml's {n:,} x {BULB_VPLS}).")
+    head += (f"The meshes are written by lightcuts_mi.scenegen (scenegen.ensure_for(this file) "
+             f"or `python scenes/make_scenes.py {name}`: not committed). Total emitted power "
+             f"{', '.join(_f(p) for p in power)} RGB (pi * L * area over the bulbs). " + vpl
+             + " Written by lightcuts_mi.scenegen.bulbs_xml (scenes/make_scenes.py, option xml).")
+    lines = textwrap.wrap(head, 88, initial_indent="<!-- ", subsequent_indent="     ",
+                          break_on_hyphens=False)
+    lines[-1] += " -->"
+    lines += [
+        '<scene version="3.0.0">',
+        '    <default name="res_x" value="320"/>',
+        '    <default name="res_y" value="240"/>',
+        '    <default name="spp" value="1"/>',
+        "",
+        '    <integrator type="path">',
+        '        <integer name="max_depth" value="3"/>',
+        "    </integrator>",
+        "",
+        '    <sensor type="perspective">',
+        '        <float name="fov" value="70"/>',
+        '        <string name="fov_axis" value="x"/>',
+        '        <transform name="to_world">',
+        '            <lookat origin="1.0, 1.7, 5.0" target="-0.8, 3.2, -30.0" up="0, 1, 0"/>',
+        "        </transform>",
+        '        <sampler type="independent">',
+        '            <integer name="sample_count" value="$spp"/>',
+        "        </sampler>",
+        '        <film type="hdrfilm">',
+        '            <integer name="width" value="$res_x"/>',
+        '            <integer name="height" value="$res_y"/>',
+        '            <string name="pixel_format" value="rgb"/>',
+        '            <rfilter type="box"/>',
+        "        </film>",
+        "    </sensor>",
+        "",
+    ]
+    lines += [x for g in street for x in _bsdf_xml(g)]
+    lines += ['    <bsdf type="diffuse" id="bulb"><rgb name="reflectance" value="0, 0, 0"/></bsdf>', ""]
+    lines += [f'    <shape type="ply"><string name="filename" value="generated/{name}_{g}.ply"/>'
+              f'<ref id="{g}"/></shape>' for g in street]
+    lines.append("")
+    if name == "bulbs":
+        lines.append('    <include filename="generated/bulbs_lights.xml"/>')
+    else:
+        rgb = ", ".join(_f(x) for x in L)
+        lines += ['    <shape type="ply">',
+                  f'        <string name="filename" value="generated/{name}_lamps.ply"/>',
+                  '        <ref id="bulb"/>',
+                  f'        <emitter type="area"><rgb name="radiance" value="{rgb}"/></emitter>',
+                  "    </shape>"]
+    lines.append("</scene>")
+    return "\n".join(lines) + "\n"
+
+
+def write_bulbs_xml(scenes_dir=None) -> list[Path]:
+    d = Path(scenes_dir) if scenes_dir is not None else SCENES_DIR
+    out = []
+    for name in ("bulbs", "bulbs_mesh"):
+        p = d / f"{name}.xml"
+        _atomic_write_bytes(p, bulbs_xml(name).encode())
+        out.append(p)
+    return out
+
+
 # ========================================================================= registry
 
 #: scene name -> function returning {group: Mesh}; files are generated/<scene>_<group>.ply
-SCENES = {"room": room_meshes, "hall": hall_meshes}
+SCENES = {"room": room_meshes, "hall": hall_meshes, "bulbs": bulbs_meshes,
+          "bulbs_mesh": bulbs_mesh_meshes}
+#: scene name -> function returning {file name: bytes}: the scene's generated files besides
+#: its meshes, written beside them (generated/<file name>) and stamped with them
+SCENE_FILES = {"bulbs": lambda: {"bulbs_lights.xml": bulbs_lights_xml().encode()}}
 
 
 def scene_meshes(name: str) -> dict:
@@ -971,14 +1411,18 @@ def _up_to_date(name: str, out: Path) -> list[Path] | None:
     for p, nf in zip(files, st.get("faces", [])):
         if read_ply_counts(p)[1] != nf:
             return None
+    for f, size in st.get("extra", {}).items():        # SCENE_FILES: name -> bytes
+        if not (out / f).is_file() or (out / f).stat().st_size != size:
+            return None
     return files
 
 
 def ensure(names=None, force: bool = False, out_dir=None, verbose: bool = False) -> list[Path]:
     """Generate the missing (or stale, or with ``force`` all) meshes of the generated scenes
     ``names`` (default: all of :data:`SCENES`) into ``out_dir`` (default
-    ``scenes/generated/``). Returns the paths of the PLY files. Safe to call concurrently
-    (atomic writes of identical bytes)."""
+    ``scenes/generated/``), and the scene's other generated files (:data:`SCENE_FILES`:
+    bulbs.xml's fragment of bulbs). Returns the paths of the PLY files. Safe to call
+    concurrently (atomic writes of identical bytes)."""
     if names is None:
         names = list(SCENES)
     elif isinstance(names, str):
@@ -1000,8 +1444,13 @@ def ensure(names=None, force: bool = False, out_dir=None, verbose: bool = False)
                 files.append(p)
                 faces.append(m.triangles)
                 digests.append(hashlib.sha256(data).hexdigest()[:16])
+            extra = SCENE_FILES[name]() if name in SCENE_FILES else {}
+            for f, data in extra.items():
+                _atomic_write_bytes(out / f, data)
             stamp = {"scene": name, "generator": _generator_key(), "files": [p.name for p in files],
                      "faces": faces, "triangles": int(sum(faces)), "sha256_16": digests}
+            if extra:
+                stamp["extra"] = {f: len(data) for f, data in extra.items()}
             _atomic_write_bytes(_stamp_path(out, name), (json.dumps(stamp, indent=1) + "\n").encode())
             if verbose:
                 print(f"{name}: {sum(faces):,} triangles in {len(files)} PLY files, "
@@ -1014,7 +1463,8 @@ def ensure(names=None, force: bool = False, out_dir=None, verbose: bool = False)
 
 def ensure_for(xml_path) -> list[Path]:
     """:func:`ensure` the meshes a scene file needs: ``room.xml`` -> room, ``hall.xml`` ->
-    hall (in ``generated/`` beside the XML); [] for any other scene."""
+    hall, ``bulbs.xml``, ``bulbs_mesh.xml`` (in ``generated/`` beside the XML); [] for any
+    other scene."""
     p = Path(xml_path).resolve()
     if p.stem in SCENES:
         return ensure([p.stem], out_dir=p.parent / "generated")
@@ -1132,12 +1582,13 @@ def main(argv=None) -> int:
     ap.add_argument("--force", action="store_true", help="rewrite even when up to date")
     ap.add_argument("--out", default=None, help="output folder (default: scenes/generated)")
     ap.add_argument("--xml", action="store_true",
-                    help="also rewrite scenes/lights_{disk,cylinder,sphere}.xml")
+                    help="also rewrite scenes/lights_{disk,cylinder,sphere}.xml and "
+                         "scenes/bulbs.xml, bulbs_mesh.xml")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     paths = ensure(a.names or None, force=a.force, out_dir=a.out, verbose=True)
     if a.xml:
-        for p in write_lights_xml():
+        for p in write_lights_xml() + write_bulbs_xml():
             print("wrote", p)
     print(f"{len(paths)} PLY files ready in {time.perf_counter() - t0:.2f} s")
     return 0

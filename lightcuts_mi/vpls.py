@@ -56,8 +56,11 @@ class VPLOptions:
     indirect_depth: int = 1      #: bounces of indirect light (VPL generations per path)
     indirect_clamp: float = 0.05 #: minimum distance of indirect VPLs, × scene diagonal
     vpl_seed: int = 0            #: seed of every random choice made for the VPLs
+    fresh_vpls: bool = True      #: every pass (sample per pixel) draws its own VPLs
 
     INT_FIELDS = ("area_vpls", "env_vpls", "indirect_vpls", "indirect_depth", "vpl_seed")
+    #: the indirect clamp distance shrinks over the passes as (pass + 1)^-CLAMP_DECAY
+    CLAMP_DECAY = 1.0 / 6.0
 
     @classmethod
     def from_props(cls, props: "mi.Properties") -> "VPLOptions":
@@ -66,7 +69,24 @@ class VPLOptions:
         for name in cls.INT_FIELDS:
             setattr(o, name, prop(props, name, getattr(o, name), int))
         o.indirect_clamp = prop(props, "indirect_clamp", o.indirect_clamp, float)
+        o.fresh_vpls = prop(props, "fresh_vpls", o.fresh_vpls, bool)
         o.validate()
+        return o
+
+    def for_pass(self, p: int) -> "VPLOptions":
+        """The options of pass ``p`` (one sample per pixel each). Pass 0 is these options;
+        with ``fresh_vpls`` every later pass has its own seed (new stratified emitter
+        samples, new light paths: an average over passes converges to the emitters' own
+        integral, where any fixed VPL set stops at its own error) and a smaller indirect
+        clamp, ``d_min (p + 1)^(-1/6)``: the clamp's bias (the energy of the paths closer
+        than d_min) vanishes as the passes go on, while the largest clamped G grows only
+        as ``p^(1/3)``, the schedule of progressive photon mapping's radius (Knaus & Zwicker
+        2011, alpha = 2/3), so that no pass's variance explodes."""
+        if p == 0 or not self.fresh_vpls:
+            return self
+        o = VPLOptions(**vars(self))
+        o.vpl_seed = (self.vpl_seed * 0x9E3779B1 + p * 0x85EBCA6B + 1) & 0x7FFFFFFF
+        o.indirect_clamp = self.indirect_clamp * (p + 1) ** -self.CLAMP_DECAY
         return o
 
     def validate(self) -> None:

@@ -22,7 +22,8 @@ SCENES = ROOT / "scenes"
 SLOW = bool(os.environ.get("LIGHTCUTS_SLOW_TESTS"))
 
 #: triangle counts the benchmark scenes must keep (the sketch: Room 514K, Hall 3.01M)
-TRIANGLES = {"room": (450_000, 600_000), "hall": (2_700_000, 3_300_000)}
+TRIANGLES = {"room": (450_000, 600_000), "hall": (2_700_000, 3_300_000),
+             "bulbs": (60_000, 80_000), "bulbs_mesh": (220_000, 300_000)}
 
 
 @pytest.fixture(scope="module")

@@ -112,16 +112,19 @@ def test_tiny_delta_depth_batches(mode, n_points):
     integ = mi.load_dict({"type": "lightcuts", "coherence": mode, "area_vpls": 256,
                           "indirect_vpls": 256})
     vpls = integ.vpls(scene)
+    integ.begin_render(16, 16, 1)
     integ.begin_shading(scene, vpls, CameraPass([sub], None, 16, 16, 1))
     shaded = integ.prepare_points(sub)
     rad = integ.shade_points(scene, vpls, shaded)
     got = np.array(rad).reshape(3, -1).T if n_points else np.zeros((0, 3))
     assert got.shape == (n_points, 3)
+    integ.end_pass()
     integ.end_shading()
     if n_points:
         ref = mi.load_dict({"type": "lightcuts", "coherence": "none", "area_vpls": 256,
                             "indirect_vpls": 256, "error_threshold": 0.0})
         rv = ref.vpls(scene)
+        ref.begin_render(16, 16, 1)
         ref.begin_shading(scene, rv, CameraPass([shaded], None, 16, 16, 1))
         exact = np.array(ref.shade_points(scene, rv, shaded)).reshape(3, -1).T
         rel = np.abs(got.mean(1) - exact.mean(1)) / exact.mean(1)

@@ -57,10 +57,13 @@ def refcache(tmp_path_factory):
 def test_direct_lighting_matches_path_tracer(name, refcache):
     path = os.path.join(SCENES, name)
     scene = load_scene(path, res=RES)
-    img, integ = _render(scene, **CASES[name])
-    ref, _ = render_reference(path, max_depth=2, spp=1024, res=RES, cache_dir=refcache)
+    # emitters hidden on both sides: at 8 spp the pixels on a seen emitter's edge would
+    # dominate the mean (its bias moves by +-3% from one camera seed to the next)
+    img, integ = _render(scene, hide_emitters=True, **CASES[name])
+    ref, _ = render_reference(path, max_depth=2, spp=1024, res=RES, cache_dir=refcache,
+                              hide_emitters=True)
     same_spp, _ = render_reference(path, max_depth=2, spp=SPP, spp_per_pass=SPP, res=RES,
-                                   seed=7, cache_dir=refcache)
+                                   seed=7, cache_dir=refcache, hide_emitters=True)
     mask = ~_delta_mask(scene)
     m_vpl = compare(img, ref, mask=mask, with_flip=False)
     m_pt = compare(same_spp, ref, mask=mask, with_flip=False)

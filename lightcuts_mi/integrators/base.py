@@ -46,13 +46,15 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.progress = None
 
     # ------------------------------------------------------------------ VPLs
-    def vpls(self, scene: "mi.Scene") -> VPLSet:
-        """The scene's VPLs (generated once per scene and parameters, then re-used)."""
-        key = (id(scene), tuple(vars(self.vpl_options).items()))
+    def vpls(self, scene: "mi.Scene", p: int = 0) -> VPLSet:
+        """The scene's VPLs of pass ``p`` (:meth:`VPLOptions.for_pass`), generated once per
+        scene and parameters and then re-used (pass 0's are kept for the next render)."""
+        opts = self.vpl_options.for_pass(p)
+        key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
         if self._vpl_cache is None or self._vpl_cache[0] != key:
             t0 = _now()
-            self._vpl_cache = (key, generate_vpls(scene, self.vpl_options))
+            self._vpl_cache = (key, generate_vpls(scene, opts))
             t1 = _now()
             self._prepare_lights(scene, self._vpl_cache[1])
             self._time_gen, self._time_prep = t1 - t0, _now() - t1
@@ -64,6 +66,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
     # ---------------------------------------------------------------- render
     def render(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
                develop: bool = True, evaluate: bool = True) -> "mi.TensorXf":
+        """Render in passes of one sample per pixel (each its own camera pass and, with
+        ``fresh_vpls``, its own VPLs and light trees): the memory is that of one pass at
+        any spp."""
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         if spp == 0:
@@ -71,37 +76,49 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         t0 = _now()
         c0 = time.process_time()
         self.stats = {}
-        self._render_seed, self._pass = int(seed), 0
+        self._render_seed = int(seed)
         report = self.progress or (lambda phase, done, total: None)
+        times = dict.fromkeys(("time_vpls_s", "time_prepare_s", "time_camera_s",
+                               "time_shading_s"), 0.0)
+        n_points = 0
         with dr.suspend_grad():
-            report("VPLs and light trees", 0, 1)
-            vpls = self.vpls(scene)
-            report("VPLs and light trees", 1, 1)
-            report("camera pass", 0, 1)
-            tc = _now()
-            cam = camera_pass(scene, sensor, int(seed), int(spp), self.max_delta_depth)
-            t_cam = _now() - tc
-            report("camera pass", 1, 1)
-            # float64 sums: atomics add a pixel's samples in a different order from run to
-            # run, and float32 sums would differ in their last bits (same seed, same image)
-            image = dr.zeros(mi.Float64, cam.width * cam.height * 3)
-            if not self.hide_emitters:
-                image += cam.emitted
-            ts = _now()
-            self.begin_shading(scene, vpls, cam)
-            n_points, n_all = 0, sum(p.count for p in cam.points)
-            report("shading", 0, n_all)
-            for pts in cam.points:
-                pts = self.prepare_points(pts)
-                step = max(1, self.points_per_batch(vpls))
-                for start in range(0, pts.count, step):
-                    batch = pts.slice(start, start + step)
-                    radiance = self.shade_points(scene, vpls, batch)
-                    accumulate(image, batch, radiance)
-                    dr.eval(image)
-                    n_points += batch.count
-                    report("shading", n_points, n_all)
-            t_shade = _now() - ts
+            for p in range(int(spp)):
+                self._pass = p
+                report("VPLs and light trees", p, spp)
+                vpls = self.vpls(scene, p)
+                times["time_vpls_s"] += self._time_gen
+                times["time_prepare_s"] += self._time_prep
+                report("camera pass", p, spp)
+                tc = _now()
+                # pass 0 keeps the render's seed (one pass: the image of a 1-spp render)
+                pseed = int(seed) if p == 0 else (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) \
+                    & 0x7FFFFFFF
+                cam = camera_pass(scene, sensor, pseed, 1, self.max_delta_depth)
+                times["time_camera_s"] += _now() - tc
+                if p == 0:
+                    # float64 sums: atomics add a pixel's samples in a different order from
+                    # run to run, and float32 sums would differ in their last bits
+                    image = dr.zeros(mi.Float64, cam.width * cam.height * 3)
+                    self.begin_render(cam.width, cam.height, int(spp))
+                if not self.hide_emitters:
+                    image += cam.emitted
+                ts = _now()
+                self.begin_shading(scene, vpls, cam)
+                n_all = sum(q.count for q in cam.points)
+                done = 0
+                for pts in cam.points:
+                    pts = self.prepare_points(pts)
+                    step = max(1, self.points_per_batch(vpls))
+                    for start in range(0, pts.count, step):
+                        batch = pts.slice(start, start + step)
+                        radiance = self.shade_points(scene, vpls, batch)
+                        accumulate(image, batch, radiance)
+                        dr.eval(image)
+                        done += batch.count
+                        report("shading", p * n_all + done, spp * n_all)
+                self.end_pass()
+                n_points += done
+                times["time_shading_s"] += _now() - ts
             image = mi.Float(image / spp)
             dr.eval(image)
         self.stats.update({
@@ -111,11 +128,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "vpls_by_kind": vpls.by_kind(),
             "vpls_by_source": dict(vpls.counts),
             "indirect_clamp_g": vpls.clamp_g,
+            "fresh_vpls": bool(self.vpl_options.fresh_vpls),
             "shading_points": n_points,
-            "time_vpls_s": self._time_gen,        # 0 when re-used from an earlier render
-            "time_prepare_s": self._time_prep,    # light trees (lightcuts)
-            "time_camera_s": t_cam,
-            "time_shading_s": t_shade,
+            **times,          # VPLs: 0 when re-used from an earlier render; trees (lightcuts)
             "time_total_s": _now() - t0,
             # CPU seconds of all threads: steadier than wall time on a shared machine
             "time_cpu_s": time.process_time() - c0,
@@ -124,8 +139,14 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         return mi.TensorXf(image, shape=(cam.height, cam.width, 3))
 
     # ------------------------------------------------------- subclass hooks
+    def begin_render(self, width: int, height: int, spp: int) -> None:
+        """Called once per render, before the first pass (reset counters here)."""
+
     def begin_shading(self, scene, vpls: VPLSet, cam) -> None:
-        """Called once per render before the batches (reset counters here)."""
+        """Called once per pass before its batches."""
+
+    def end_pass(self) -> None:
+        """Called once per pass after its batches (fold its counters)."""
 
     def end_shading(self) -> None:
         """Called once per render after the statistics are filled in."""

@@ -205,7 +205,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
         for kind, lights in vpls.lights.items():
             h = lights.numpy()
             tree = build_light_tree(kind, h["p"], h["n"], h["intensity"], h["clamp"],
-                                    scene_diag=vpls.scene_diag, seed=self.vpl_options.vpl_seed)
+                                    scene_diag=vpls.scene_diag,
+                                    seed=self.vpl_options.for_pass(self._pass).vpl_seed)
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.materials = build_material_table(scene)
 
@@ -225,13 +226,6 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.sampler = StochasticEstimator(self.search, scene) if stochastic else None
         self._key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) \
             & 0xFFFFFFFF
-        self._cut_sum = 0
-        self._cut_max = 0
-        self._points = 0
-        self._aov = {"cut_size": dr.zeros(mi.Float, cam.width * cam.height),
-                     "shadow_rays": dr.zeros(mi.Float, cam.width * cam.height)} \
-            if self.keep_aovs else None
-        self._shape = (cam.height, cam.width, cam.spp)
         self.strategy = None
         if self.coherence == "spatial":
             covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])) \
@@ -244,6 +238,24 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 else CutSharingCoherence
             self.strategy = cls(self.search, scene, self.image, cam.width, cam.height,
                                 self.points_per_batch(vpls))
+
+    def begin_render(self, width: int, height: int, spp: int) -> None:
+        self._cut_sum = 0
+        self._cut_max = 0
+        self._points = 0
+        self._aov = {"cut_size": dr.zeros(mi.Float, width * height),
+                     "shadow_rays": dr.zeros(mi.Float, width * height)} \
+            if self.keep_aovs else None
+        self._shape = (height, width, spp)
+        self._counters = {}       # the passes' search counters, summed
+        self._strategy_stats = {}
+        self._sampler_rays = 0
+
+    def end_pass(self) -> None:
+        _fold(self._counters, self.search.counters)
+        if self.strategy is not None:
+            _fold(self._strategy_stats, self.strategy.stats)
+        self._sampler_rays += self.sampler.rays if self.sampler is not None else 0
 
     def prepare_points(self, pts: ShadingPoints) -> ShadingPoints:
         return self.strategy.order(pts) if self.strategy is not None else pts
@@ -271,7 +283,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             dr.eval(self._aov)
 
     def end_shading(self) -> None:
-        c = self.search.counters
+        c = self._counters
         self.stats.update({
             "coherence": self.coherence,
             "error_threshold": self.error_threshold,
@@ -281,7 +293,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "avg_cut_size": self._cut_sum / max(self._points, 1),
             "max_cut_size_seen": self._cut_max,
             "nodes_evaluated": c["nodes_evaluated"],
-            "shadow_rays": c["shadow_rays"] + (self.sampler.rays if self.sampler else 0),
+            "shadow_rays": c["shadow_rays"] + self._sampler_rays,
             "shadow_rays_reused": c["shadow_rays_reused"],
             "estimator": self.estimator,
             "wavefront_steps": c["steps"],
@@ -291,11 +303,11 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "exact_points": c["exact_points"],
         })
         if isinstance(self.strategy, SpatialCoherence):
-            st = dict(self.strategy.stats)
+            st = dict(self._strategy_stats)
             st["points_per_cluster"] = st["clustered_points"] / max(st["clusters"], 1)
             self.stats["spatial"] = st
         elif self.strategy is not None:
-            self.stats[self.coherence] = dict(self.strategy.stats)
+            self.stats[self.coherence] = dict(self._strategy_stats)
         stochastic = self.sampler is not None   # (its cuts are capped by design, unbiased)
         if c["unbounded_points"] and not stochastic:
             import warnings
@@ -322,6 +334,21 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.stats["nodes_per_pixel"] = c["nodes_evaluated"] / px
         if self._aov is not None:
             self.aov_images = {k: np.array(v).reshape(h, w) / spp for k, v in self._aov.items()}
+
+
+def _fold(total: dict, part: dict) -> None:
+    """Add the numbers of ``part`` into ``total`` (nested dicts too; other values: the
+    last pass's)."""
+    for k, v in part.items():
+        if k in ("grid_k",):          # settings, not counters
+            total[k] = v
+        elif isinstance(v, dict):
+            _fold(total.setdefault(k, {}), v)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool) and \
+                isinstance(total.get(k, 0), (int, float)):
+            total[k] = total.get(k, 0) + v
+        else:
+            total[k] = v
 
 
 mi.register_integrator("lightcuts", lambda props: LightcutsIntegrator(props))

@@ -68,8 +68,9 @@ class VPLIntegrator(ManyLightIntegrator):
     __doc__ = __doc__
     PLUGIN_NAME = "vpl"
     LIGHTS_PER_CHUNK = 256
+    _rays = 0   #: shadow rays of the render so far
 
-    def begin_shading(self, scene, vpls, cam):
+    def begin_render(self, width, height, spp):
         self._rays = 0
 
     def end_shading(self):
