@@ -54,7 +54,8 @@ __all__ = ["BenchConfig", "Job", "preset", "PRESETS", "default_scene", "light_sc
            "brute_force_subset", "reference_at", "plan", "run_modes", "run_sweeps",
            "resolution_sweep", "lights_sweep", "format_table", "print_rows", "write_rows",
            "read_rows", "rows_for_notebook", "TABLE_COLUMNS", "DEFAULT_RESOLUTIONS", "RESOLUTION_MODES",
-           "LIGHTS_MODES", "LIGHT_SHAPES", "REAL_MODES", "REAL_VPLS", "real_scene_rows"]
+           "LIGHTS_MODES", "LIGHT_SHAPES", "REAL_MODES", "REAL_VPLS", "real_scene_rows",
+           "EQUAL_TIME_MODES", "equal_time_rows"]
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES_DIR = os.path.join(ROOT, "scenes")
@@ -516,6 +517,88 @@ def real_scene_rows(name: str, res: tuple[int, int], modes=REAL_MODES, vpl: dict
             "exact_points": s["exact_points"], "unbounded": s["unbounded_points"],
             "repeats": repeats,
         })
+    return rows
+
+
+#: (label, integrator dict) of the equal-time sweep; "path" is Mitsuba's own
+EQUAL_TIME_MODES = (
+    ("bounded-none", {"type": "lightcuts", "coherence": "none"}),
+    ("bounded-spatial", {"type": "lightcuts", "coherence": "spatial"}),
+    ("stochastic-none", {"type": "lightcuts", "estimator": "stochastic", "coherence": "none"}),
+    ("stochastic-spatial", {"type": "lightcuts", "estimator": "stochastic",
+                            "coherence": "spatial"}),
+    ("path", {"type": "path"}))
+
+
+def _timed_render(scene, integ, spp: int, seed: int) -> tuple[np.ndarray, float]:
+    dr.sync_thread()
+    t0 = time.perf_counter()
+    img = np.array(mi.render(scene, integrator=integ, spp=spp, seed=seed))
+    dr.sync_thread()
+    return img, time.perf_counter() - t0
+
+
+def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
+                    vpl: dict | None = None, ref_spp: int = 4096, cache_dir: str | None = None,
+                    modes=EQUAL_TIME_MODES, tick: Callable[[str], None] | None = None) -> list[dict]:
+    """Every mode and Mitsuba's ``path`` at equal time, against a cached high-spp ``path``
+    reference (same ``max_depth``; emitters hidden for the metrics: a few directly seen
+    emitter pixels would dominate them). A budget ``b`` is ``b`` times the time of one
+    frame (1 spp) of ``stochastic-spatial``; each mode gets the spp that fits the budget,
+    from its own timed frames (``path``: a fit ``a + b spp`` of renders at 1 and 8 spp: it
+    pays a fixed cost per ``mi.render`` call), and is then timed at that spp. Rows: scene,
+    budget, mode, spp, time, relMSE (floor 0.01), mean relative error, bias of the mean."""
+    from .metrics import compare
+    from .reference import path_max_depth, render_reference
+    from .scene_io import load_scene
+
+    tick = tick or (lambda phase: None)
+    vpl = dict(vpl or {})
+    ensure_scene(scene_path)
+    depth = path_max_depth(int(vpl.get("indirect_depth", 1))) if vpl.get("indirect_vpls") \
+        else 2
+    scene = load_scene(scene_path, res=res)
+    tick(f"{_stem(scene_path)} reference ({ref_spp} spp)")
+    ref, _ = render_reference(scene_path, max_depth=depth, spp=ref_spp, res=res,
+                              cache_dir=cache_dir, hide_emitters=True)
+    integ = {}
+    for m, d in modes:
+        d = dict(d, hide_emitters=True)
+        if d["type"] == "path":
+            d["max_depth"] = depth
+        else:
+            d.update(vpl)
+        integ[m] = mi.load_dict(d)
+    frame = {}
+    for m, _ in modes:                    # warm-up (kernels) and one timed frame each
+        tick(f"{_stem(scene_path)} {m} frame")
+        _timed_render(scene, integ[m], 1, 0)
+        frame[m] = _timed_render(scene, integ[m], 1, 1)[1]
+    if "path" in integ:                   # its fixed cost per call, and per spp
+        t8 = _timed_render(scene, integ["path"], 8, 2)[1]
+        per = max((t8 - frame["path"]) / 7, 1e-6)
+        fixed = max(frame["path"] - per, 0.0)
+    unit = frame.get("stochastic-spatial", min(frame.values()))
+    rows = []
+    for b in budgets:
+        T = b * unit
+        for m, _ in modes:
+            if m == "path":
+                spp = max(1, int(round((T - fixed) / per)))
+            else:
+                spp = max(1, int(round(T / frame[m])))
+            tick(f"{_stem(scene_path)} budget {b} {m} ({spp} spp)")
+            img, t = _timed_render(scene, integ[m], spp, 100 + b)
+            c = compare(img, ref, with_flip=False)
+            rows.append({"sweep": "equal-time", "scene": _stem(scene_path),
+                         "resolution": f"{res[0]}x{res[1]}",
+                         "budget": b, "budget_s": T, "mode": m, "spp": spp, "time": t,
+                         "relmse": c["relmse"], "mean_rel_err": c["mean_rel_err"],
+                         "bias": c["mean_bias"], "ref_spp": ref_spp, "max_depth": depth})
+    for r in rows:                        # path's relMSE at the same budget, side by side
+        p = [q for q in rows if q["budget"] == r["budget"] and q["mode"] == "path"]
+        r["relmse_vs_path"] = r["relmse"] / p[0]["relmse"] if p and p[0]["relmse"] > 0 \
+            else float("nan")
     return rows
 
 

@@ -93,6 +93,10 @@ sweeps:
               (default scenes/room.xml if present, else scenes/courtyard.xml)  [Figure 3]
   lights      none vs spatial on scenes/lights_{disk,cylinder,sphere}.xml, 256 VPLs per
               lamp, at 640x480 (skipped with a message while the files are missing) [Figure 4]
+  equal-time  bounded and stochastic lightcuts (none, spatial) and Mitsuba's path at equal
+              time (--budgets, in frames of stochastic spatial) against a cached --ref-spp
+              path reference (default 4096) on --scene (default scenes/bulbs.xml) at --res
+              (default 240x180): relMSE, mean relative error, bias, time
 
 examples:
   lightcuts-mi bench --quick -o out/bench_quick.json          # a few minutes on 2 cores
@@ -234,8 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="speedups of the coherence modes over 'none', with errors "
                        "(resolution and light-complexity sweeps)", epilog=EPILOG_BENCH,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    b.add_argument("--sweep", choices=("resolution", "lights", "both"), default="resolution",
-                   help="which sweep (default: resolution)")
+    b.add_argument("--sweep", choices=("resolution", "lights", "both", "equal-time"),
+                   default="resolution", help="which sweep (default: resolution)")
+    b.add_argument("--budgets", nargs="+", type=_positive_int("--budgets"), default=[1, 4, 16],
+                   help="equal-time: budgets in frames of stochastic spatial (default 1 4 16)")
     b.add_argument("--scene", default=None, help="scene of the resolution sweep")
     b.add_argument("--res", nargs="+", type=_parse_res, default=None, metavar="WxH",
                    help="resolutions (default: 1024x768 640x480 320x240 160x120 128x96; "
@@ -690,9 +696,35 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def _bench_equal_time(args, bench) -> int:
+    out = _check_output(args.output, "output") if args.output else None
+    scene = args.scene or os.path.join(bench.SCENES_DIR, "bulbs.xml")
+    if not os.path.isfile(scene):
+        raise CLIError(f"scene not found: {scene}")
+    vpl = {k: getattr(args, k) for k in ("area_vpls", "env_vpls", "indirect_vpls")
+           if getattr(args, k) is not None}
+    rows = []
+    for res in args.res or [(240, 180)]:
+        new = bench.equal_time_rows(
+            scene, tuple(res), budgets=args.budgets, vpl=vpl, ref_spp=args.ref_spp or 4096,
+            cache_dir=os.path.abspath(args.cache_dir) if args.cache_dir else None,
+            tick=lambda p: print(f"{PROG}: {p}", file=sys.stderr, flush=True))
+        rows += new
+        bench.print_rows(new, header=len(rows) == len(new),
+                         cols=("scene", "resolution", "budget", "mode", "spp", "time", "relmse",
+                               "relmse_vs_path", "mean_rel_err", "bias"))
+        if out:
+            _make_folder(out, "output")
+            bench.write_rows(out, rows)
+    return 0
+
+
 def cmd_bench(args) -> int:
     _setup_variant(args.variant)
     from . import bench
+
+    if args.sweep == "equal-time":
+        return _bench_equal_time(args, bench)
 
     out = _check_output(args.output, "output") if args.output else None
     if out and os.path.splitext(out)[1].lower() not in (".csv", ".json"):

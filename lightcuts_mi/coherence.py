@@ -214,6 +214,26 @@ def cluster_points(pts: ShadingPoints, grid: Grid, opts: SpatialOptions) -> Clus
     return Clusters(cluster, rep, size, far, keys[rep, 0])
 
 
+def block_clusters(pts: ShadingPoints, width: int, block: int) -> Clusters:
+    """Clusters of image blocks of ``block`` x ``block`` pixels (the real-time stochastic
+    lightcuts paper's tiles, the image-space baseline of shared cuts): the points of a
+    block form a cluster whatever their material or normal; the representative is the
+    point nearest the block's centre."""
+    pix = np.asarray(pts.pixel, np.int64)
+    x, y = pix % width, pix // width
+    key = (y // block) * ((width + block - 1) // block) + x // block
+    _, cluster = np.unique(key, return_inverse=True)
+    cluster = cluster.reshape(-1)
+    C = int(cluster.max()) + 1 if cluster.size else 0
+    d2 = (x % block - (block - 1) / 2) ** 2 + (y % block - (block - 1) / 2) ** 2
+    order = np.lexsort((d2, cluster))
+    first = np.ones(order.size, bool)
+    first[1:] = cluster[order][1:] != cluster[order][:-1]
+    rep = order[first]
+    size = np.bincount(cluster, minlength=C)
+    return Clusters(cluster, rep, size, rep.copy(), key[rep])
+
+
 def _select_points(point, node, sample: np.ndarray, n_points: int):
     """The (point, node) entries whose point is in ``sample``."""
     keep = np.zeros(n_points, bool)
@@ -235,8 +255,12 @@ class SpatialCoherence:
     OVER_CUT_STRIDE = 16
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
-                 n_covered: int, batch_points: int, estimator=None):
+                 n_covered: int, batch_points: int, estimator=None,
+                 image_blocks: tuple[int, int] | None = None):
         self.search = search
+        #: (image width, block edge): cluster by image block instead of by grid cell (the
+        #: stochastic estimator's image-space baseline, coherence "sharing")
+        self.image_blocks = image_blocks
         #: the stochastic estimator: a cluster's common cut is then every member's cut as
         #: it is (any cut is an unbiased stratification), the search runs once per cluster
         self.estimator = estimator
@@ -271,7 +295,8 @@ class SpatialCoherence:
         s, st = self.search, self.stats
         dr.sync_thread()
         t0 = time.perf_counter()
-        cl = cluster_points(pts, self.grid, self.opts)
+        cl = cluster_points(pts, self.grid, self.opts) if self.image_blocks is None \
+            else block_clusters(pts, *self.image_blocks)
         o = np.argsort(cl.cluster, kind="stable")
         sorted_pts = pts.take(u32(o))
         self._cluster = cl.cluster[o]            # cluster per sorted point
@@ -406,7 +431,7 @@ class SpatialCoherence:
         local = self._local[clusters]
         start = {}
         coarsen &= self.opts.coarsen
-        pdata = s.point_data(mpts) if coarsen else None
+        pdata = self._pdata = s.point_data(mpts) if coarsen else None
         for kind in s.trees:
             off, nodes = self._cuts[kind]   # every common cut covers every tree
             rank, node, first = self._expand(off, nodes, local)
@@ -470,7 +495,7 @@ class SpatialCoherence:
             mpts = pts.take(u32(todo))
             start = self._start(self._cluster[a:a + pts.count][todo], mpts)
             n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
-            res = s.search(mpts, start=start)
+            res = s.search(mpts, start=start, pdata=self._pdata)
             st["member_nodes"] += s.counters["nodes_evaluated"] - n0
             st["member_rays"] += s.counters["shadow_rays"] - r0
             idx = u32(todo)

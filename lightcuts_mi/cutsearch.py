@@ -291,7 +291,8 @@ class CutSearch:
     # ---------------------------------------------------------------- search
     def search(self, pts: ShadingPoints, start: dict | None = None, keep_cuts: bool = False,
                probe: ShadingPoints | None = None, cell=None,
-               threshold_scale: float = 1.0, final_check: bool = True) -> CutResult:
+               threshold_scale: float = 1.0, final_check: bool = True,
+               pdata: dict | None = None) -> CutResult:
         """Refine cuts for every point of ``pts``. ``start``: kind -> (point, node) arrays of
         a starting cut (every light of the kind covered once per point), default the roots.
         ``probe``, ``cell`` and ``threshold_scale`` (the threshold is multiplied by it) adjust
@@ -319,7 +320,7 @@ class CutSearch:
         if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
             z = dr.zeros(mi.UInt32, 0)
             return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z)
-        pdata = self.point_data(pts)
+        pdata = self.point_data(pts) if pdata is None else pdata   # (or the caller's)
         start = start if start is not None else self.start_entries(P)
         Pw = accumulator_width(P)
         rays = dr.zeros(mi.UInt32, Pw)

@@ -1251,15 +1251,7 @@ def bulbs_xml(name: str) -> str:
                           break_on_hyphens=False)
     lines[-1] += " -->"
     lines += [
-        '<scene version="3.0.0">',
-        '    <default name="res_x" value="320"/>',
-        '    <default name="res_y" value="240"/>',
-        '    <default name="spp" value="1"/>',
-        "",
-        '    <integrator type="path">',
-        '        <integer name="max_depth" value="3"/>',
-        "    </integrator>",
-        "",
+        *_XML_HEAD,
         '    <sensor type="perspective">',
         '        <float name="fov" value="70"/>',
         '        <string name="fov_axis" value="x"/>',
@@ -1504,6 +1496,18 @@ def _f(x: float) -> str:
     return f"{x:.6g}"
 
 
+#: the opening of a generated scene file: 320x240, 1 spp, Mitsuba's path with max_depth 3
+_XML_HEAD = ['<scene version="3.0.0">',
+             '    <default name="res_x" value="320"/>',
+             '    <default name="res_y" value="240"/>',
+             '    <default name="spp" value="1"/>',
+             "",
+             '    <integrator type="path">',
+             '        <integer name="max_depth" value="3"/>',
+             "    </integrator>",
+             ""]
+
+
 def lights_xml(shape: str) -> str:
     """The text of ``scenes/lights_<shape>.xml``."""
     L = lamp_radiance(shape)
@@ -1524,15 +1528,7 @@ def lights_xml(shape: str) -> str:
         f"     Meant for area_vpls=256 (each lamp discretised into 256 point lights: {256 * n}",
         "     direct VPLs), optionally indirect VPLs.",
         "     Written by `python scenes/make_scenes.py --xml` (lightcuts_mi.scenegen.lights_xml). -->",
-        '<scene version="3.0.0">',
-        '    <default name="res_x" value="320"/>',
-        '    <default name="res_y" value="240"/>',
-        '    <default name="spp" value="1"/>',
-        "",
-        '    <integrator type="path">',
-        '        <integer name="max_depth" value="3"/>',
-        "    </integrator>",
-        "",
+        *_XML_HEAD,
         '    <include filename="include/lights_base.xml"/>',
         "",
     ]

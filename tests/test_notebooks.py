@@ -83,3 +83,11 @@ def test_fig3_reads_a_rows_file(tmp_path, monkeypatch):
     assert pngs == 1 and tables == 1          # the figure; no images in these rows
     assert "no images" in text
     assert not (tmp_path / "out").exists()
+
+
+def test_fig5_equal_time_runs_the_sweep(tmp_path, monkeypatch):
+    (tmp_path / "empty").mkdir()
+    pngs, tables, text = execute("fig5_equal_time.ipynb", tmp_path, monkeypatch,
+                                 tmp_path / "empty")
+    assert "measured now" in text and "path" in text
+    assert pngs >= 1 and tables == 1

@@ -83,10 +83,24 @@ share work (:mod:`lightcuts_mi.coherence`).
      - largest cut per shading point; a point that reaches it before every node meets
        the threshold is counted (``cut_limited_points``) and, above 10% of the points, a
        warning says to raise it (the 516K-VPL Hall: 76% at 1000, ~4000 needed)
-   * - area_vpls, env_vpls, indirect_vpls, indirect_depth, indirect_clamp, vpl_seed
+   * - estimator
+     - string
+     - bounded
+     - ``bounded``: Walter's lightcut estimate (each cut node's representative);
+       ``stochastic``: stochastic lightcuts (Yuksel 2019), one light drawn below each node
+       of a cut of at most ``cut_size`` nodes by importance (:mod:`lightcuts_mi.stochastic`):
+       unbiased against the VPL sum, so passes converge; with ``spatial``, a cluster's
+       common cut is every member's cut as it is; with ``sharing``, the cut of the point
+       nearest an image block's centre (``block_size`` pixels: the real-time paper's
+       tiles); not with ``reconstruction``
+   * - cut_size
+     - int
+     - 32
+     - stochastic: largest cut per point (the lights sampled, and shadow rays, per point)
+   * - area_vpls, env_vpls, indirect_vpls, indirect_depth, indirect_clamp, vpl_seed, fresh_vpls
      -
      -
-     - VPL generation, as for ``vpl`` (defaults 1024, 1024, 0, 1, 0.05, 0)
+     - VPL generation, as for ``vpl`` (defaults 1024, 1024, 0, 1, 0.05, 0, true)
    * - max_delta_depth
      - int
      - 6
@@ -177,9 +191,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
             raise ValueError(f"parameter 'estimator': unknown value {self.estimator!r}; "
                              "accepted: " + ", ".join(ESTIMATORS))
         self.cut_size = prop_int(props, "cut_size", 32, minimum=1)
-        if self.estimator == "stochastic" and self.coherence not in ("none", "spatial"):
+        if self.estimator == "stochastic" and self.coherence not in ("none", "spatial",
+                                                                     "sharing"):
             raise ValueError(f"parameter 'coherence': {self.coherence!r} is not available with "
-                             "estimator='stochastic'; accepted: none, spatial")
+                             "estimator='stochastic'; accepted: none, spatial, sharing")
         d = SpatialOptions()
         self.spatial = SpatialOptions(
             grid_k=prop(props, "grid_k", d.grid_k, int),
@@ -227,7 +242,13 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self._key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) \
             & 0xFFFFFFFF
         self.strategy = None
-        if self.coherence == "spatial":
+        if self.sampler is not None and self.coherence == "sharing":
+            # image blocks of block_size pixels share their centre point's cut
+            self.strategy = SpatialCoherence(self.search, scene, self.spatial, 0,
+                                             self.points_per_batch(vpls), self.sampler,
+                                             image_blocks=(cam.width, self.image.block_size))
+            self.strategy.key = self._key
+        elif self.coherence == "spatial":
             covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])) \
                 if cam.points else np.zeros(0)
             self.strategy = SpatialCoherence(self.search, scene, self.spatial, covered.size,
@@ -305,7 +326,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         if isinstance(self.strategy, SpatialCoherence):
             st = dict(self._strategy_stats)
             st["points_per_cluster"] = st["clustered_points"] / max(st["clusters"], 1)
-            self.stats["spatial"] = st
+            self.stats[self.coherence] = st   # (spatial; stochastic sharing: image blocks)
         elif self.strategy is not None:
             self.stats[self.coherence] = dict(self._strategy_stats)
         stochastic = self.sampler is not None   # (its cuts are capped by design, unbiased)

@@ -36,7 +36,14 @@ memory stays bounded for any number of VPLs and pixels.
    * - vpl_seed
      - int
      - 0
-     - seed of the VPL generation (same seed, same VPLs)
+     - seed of the VPL generation (same seed, same VPLs, in every process)
+   * - fresh_vpls
+     - bool
+     - true
+     - a render of ``spp`` samples is ``spp`` passes of one sample per pixel; each pass
+       after the first draws its own VPLs (new seed; the indirect clamp distance shrinks
+       as ``(pass + 1)^(-1/6)``), so the average converges to the emitters' own light;
+       false: every pass uses pass 0's VPLs (their exact sum, e.g. to test against)
    * - max_delta_depth
      - int
      - 6

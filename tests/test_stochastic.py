@@ -1,0 +1,114 @@
+"""The stochastic estimator: unbiased against the exact VPL sum, converging to the path
+tracer over passes with fresh VPLs, and spatial clusters sharing one cut."""
+import os
+
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from conftest import SCENES
+from lightcuts_mi.metrics import compare
+from lightcuts_mi.reference import render_reference
+from lightcuts_mi.scene_io import load_scene
+
+RES = (32, 24)
+
+
+@pytest.mark.parametrize("name, params", [
+    ("cbox_area.xml", dict(area_vpls=512, indirect_vpls=1024)),   # with indirect VPLs
+    ("glossy_delta.xml", dict(area_vpls=512)),                   # glossy lobes
+])
+@pytest.mark.parametrize("coherence", ["none", "spatial", "sharing"])
+def test_stochastic_is_unbiased_against_the_vpl_sum(name, params, coherence):
+    """The mean of N seeds against vpl on the same VPLs (fresh VPLs off) and the same camera
+    samples (the same seeds): the image mean within 1%, the per-pixel error falling like
+    1/sqrt(N) (the relMSE of the mean ~1/N of one frame's)."""
+    scene = load_scene(os.path.join(SCENES, name), res=RES)
+    common = dict(fresh_vpls=False, hide_emitters=True, **params)
+    vpl = mi.load_dict({"type": "vpl", **common})
+    st = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": coherence,
+                       "cut_size": 8, **common})
+    N = 12
+    ref = np.array([np.array(vpl.render(scene, seed=s, spp=1)) for s in range(N)])
+    est = np.array([np.array(st.render(scene, seed=s, spp=1)) for s in range(N)])
+    d = est - ref
+    assert abs(d.mean() / ref.mean()) < 0.01
+    den = ref.mean(0) ** 2 + 1e-2 * ref.mean() ** 2
+    one = np.mean([np.mean(d[s] ** 2 / den) for s in range(N)])
+    many = np.mean(d.mean(0) ** 2 / den)
+    assert one > 0 and many < 2.5 * one / N, (one, many)
+
+
+def test_members_use_their_representatives_cut():
+    """spatial + stochastic: the search runs once per cluster (representatives only), and
+    every clustered point's cut size is its representative's."""
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(48, 48))
+    st = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": "spatial",
+                       "area_vpls": 512, "aovs": True, "fresh_vpls": False})
+    st.render(scene, seed=0, spp=1)
+    sp = st.stats["spatial"]
+    assert sp["member_nodes"] == 0 and sp["member_rays"] == 0 and sp["rep_nodes"] > 0
+    # the search's nodes are the representatives' (one per cluster) only
+    assert st.stats["nodes_evaluated"] == sp["rep_nodes"]
+    assert sp["shared_cut_entries"] >= st.stats["shading_points"]
+    none = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "area_vpls": 512,
+                         "fresh_vpls": False})
+    none.render(scene, seed=0, spp=1)
+    assert st.stats["nodes_evaluated"] < 0.5 * none.stats["nodes_evaluated"]
+
+
+def test_clustered_points_get_the_common_cut_entries():
+    from lightcuts_mi.coherence import SpatialCoherence, SpatialOptions
+    from lightcuts_mi.shading import CameraPass, camera_pass
+
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(24, 24))
+    integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+                          "coherence": "spatial", "area_vpls": 256})
+    vpls = integ.vpls(scene)
+    cam = camera_pass(scene, scene.sensors()[0], 0, 1, 0)
+    integ.begin_render(24, 24, 1)
+    integ.begin_shading(scene, vpls, cam)
+    sc = integ.strategy
+    assert isinstance(sc, SpatialCoherence) and sc.estimator is not None
+    pts = sc.order(cam.points[0])
+    cl = sc._cluster[:pts.count]
+    start = sc._start(cl, pts, coarsen=False)
+    for kind, (rank, node) in start.items():
+        rank, node = np.array(rank), np.array(node)
+        off, nodes = sc._cuts[kind]
+        nodes = np.array(nodes)
+        for k in range(0, pts.count, 37):         # a sample of the points
+            c = sc._local[cl[k]]
+            assert np.array_equal(node[rank == k], nodes[off[c]:off[c + 1]])
+
+
+@pytest.mark.parametrize("name, vpls, tol, fixed_worse", [("cbox_area.xml", 64, 0.01, False),
+                                                          ("lights_sphere.xml", 4, 0.025, True)])
+def test_passes_with_fresh_vpls_converge_to_the_path_tracer(name, vpls, tol, fixed_worse,
+                                                            tmp_path):
+    """Direct light, 32 passes of 1 spp: with fresh VPLs (the default) the image mean is
+    that of path (max_depth 2) within noise, and (with 4 VPLs per lamp, where one set's
+    own error shows) the error is well below that of one fixed VPL set reused by every pass. (The sphere lamps' near field, where 1/d^2 makes the
+    estimator's tail heavy, keeps a -1.6% mean after 128 passes: hence its tolerance.)"""
+    path = os.path.join(SCENES, name)
+    scene = load_scene(path, res=RES)
+    ref, _ = render_reference(path, max_depth=2, spp=1024, res=RES, cache_dir=str(tmp_path),
+                              hide_emitters=True)
+    out = {}
+    for fresh in (True, False):
+        integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+                              "coherence": "spatial", "area_vpls": vpls, "fresh_vpls": fresh,
+                              "hide_emitters": True})
+        out[fresh] = compare(np.array(integ.render(scene, seed=0, spp=32)), ref,
+                             with_flip=False)
+    assert abs(out[True]["mean_bias"]) < tol, out[True]
+    if fixed_worse:
+        assert out[True]["relmse"] < 0.6 * out[False]["relmse"], out
+
+
+def test_unknown_estimator_lists_the_accepted_values():
+    with pytest.raises(Exception, match="estimator.*bounded, stochastic"):
+        mi.load_dict({"type": "lightcuts", "estimator": "random"})
+    with pytest.raises(Exception, match="coherence.*stochastic"):
+        mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+                      "coherence": "reconstruction"})
