@@ -545,8 +545,9 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
     reference (same ``max_depth``; emitters hidden for the metrics: a few directly seen
     emitter pixels would dominate them). A budget ``b`` is ``b`` times the time of one
     frame (1 spp) of ``stochastic-spatial``; each mode gets the spp that fits the budget,
-    from its own timed frames (``path``: a fit ``a + b spp`` of renders at 1 and 8 spp: it
-    pays a fixed cost per ``mi.render`` call), and is then timed at that spp. Rows: scene,
+    from a fit ``a + b spp`` of its renders at 1 and 4 spp (every mode pays a fixed cost
+    per call: Mitsuba traces the shapes' and emitters' calls anew, about a second with
+    thousands of emitters), and is then timed at that spp. Rows: scene,
     budget, mode, spp, time, relMSE (floor 0.01), mean relative error, bias of the mean."""
     from .metrics import compare
     from .reference import path_max_depth, render_reference
@@ -559,8 +560,10 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
         else 2
     scene = load_scene(scene_path, res=res)
     tick(f"{_stem(scene_path)} reference ({ref_spp} spp)")
+    # passes of up to 4M paths (Mitsuba's path pays a fixed cost per call)
+    per_pass = min(ref_spp, max(32, (1 << 22) // (res[0] * res[1])))
     ref, _ = render_reference(scene_path, max_depth=depth, spp=ref_spp, res=res,
-                              cache_dir=cache_dir, hide_emitters=True)
+                              spp_per_pass=per_pass, cache_dir=cache_dir, hide_emitters=True)
     integ = {}
     for m, d in modes:
         d = dict(d, hide_emitters=True)
@@ -569,24 +572,20 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
         else:
             d.update(vpl)
         integ[m] = mi.load_dict(d)
-    frame = {}
-    for m, _ in modes:                    # warm-up (kernels) and one timed frame each
+    frame, fixed, per = {}, {}, {}
+    for m, _ in modes:                    # warm-up (kernels); the cost per call and per spp
         tick(f"{_stem(scene_path)} {m} frame")
         _timed_render(scene, integ[m], 1, 0)
         frame[m] = _timed_render(scene, integ[m], 1, 1)[1]
-    if "path" in integ:                   # its fixed cost per call, and per spp
-        t8 = _timed_render(scene, integ["path"], 8, 2)[1]
-        per = max((t8 - frame["path"]) / 7, 1e-6)
-        fixed = max(frame["path"] - per, 0.0)
+        t4 = _timed_render(scene, integ[m], 4, 2)[1]
+        per[m] = max((t4 - frame[m]) / 3, 1e-6)
+        fixed[m] = max(frame[m] - per[m], 0.0)
     unit = frame.get("stochastic-spatial", min(frame.values()))
     rows = []
     for b in budgets:
         T = b * unit
         for m, _ in modes:
-            if m == "path":
-                spp = max(1, int(round((T - fixed) / per)))
-            else:
-                spp = max(1, int(round(T / frame[m])))
+            spp = max(1, int(round((T - fixed[m]) / per[m])))
             tick(f"{_stem(scene_path)} budget {b} {m} ({spp} spp)")
             img, t = _timed_render(scene, integ[m], spp, 100 + b)
             c = compare(img, ref, with_flip=False)

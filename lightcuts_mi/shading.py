@@ -32,6 +32,7 @@ class ShadingPoints:
     weight: "mi.Color3f"     #: path throughput (delta chain × sensor weight), before 1/spp
     pixel: "mi.UInt32"       #: pixel index y * width + x
     bsdf: object = None      #: BSDFPtr per point (looked up once, not per light)
+    sample: object = None    #: sample index within its pixel in the camera pass (UInt32)
 
     def __post_init__(self):
         if self.bsdf is None:
@@ -47,7 +48,8 @@ class ShadingPoints:
         out = ShadingPoints(dr.gather(mi.SurfaceInteraction3f, self.si, idx),
                             dr.gather(mi.Color3f, self.weight, idx),
                             dr.gather(mi.UInt32, self.pixel, idx),
-                            dr.gather(mi.BSDFPtr, self.bsdf, idx))
+                            dr.gather(mi.BSDFPtr, self.bsdf, idx),
+                            None if self.sample is None else dr.gather(mi.UInt32, self.sample, idx))
         dr.eval(out.si, out.weight, out.pixel, out.bsdf)
         return out
 
@@ -67,10 +69,23 @@ class CameraPass:
     height: int
     spp: int
 
+    def of_sample(self, s: int) -> "CameraPass":
+        """The points of sample ``s`` of every pixel (one pass of a progressive render;
+        ``emitted`` is left out: it is the whole camera pass's)."""
+        pts = []
+        for p in self.points:
+            idx = dr.compress(p.sample == dr.opaque(mi.UInt32, s)) if self.spp > 1 \
+                else dr.arange(mi.UInt32, p.count)
+            if dr.width(idx):
+                pts.append(p.take(idx))
+        return CameraPass(pts, None, self.width, self.height, 1)
+
 
 def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
-                max_delta_depth: int) -> CameraPass:
-    """Trace primary rays (and delta chains) and collect the shading points."""
+                max_delta_depth: int, emitters: bool = True) -> CameraPass:
+    """Trace primary rays (and delta chains) and collect the shading points.
+    ``emitters=False``: leave the seen emitters' radiance out (``hide_emitters``; their
+    lookup costs about a second per call with thousands of emitters)."""
     film = sensor.film()
     size = film.crop_size()
     offset = film.crop_offset()
@@ -95,8 +110,9 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     points = []
     for depth in range(max_delta_depth + 1):
         si = scene.ray_intersect(ray, active)
-        le = throughput * mi.Color3f(si.emitter(scene, active).eval(si, active))
-        _scatter_rgb(emitted, le, pixel, active)
+        if emitters:
+            le = throughput * mi.Color3f(si.emitter(scene, active).eval(si, active))
+            _scatter_rgb(emitted, le, pixel, active)
         valid = active & si.is_valid()
         bsdf = si.bsdf(ray)
         flags = bsdf.flags()
@@ -105,7 +121,8 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         if dr.width(sel) > 0:
             points.append(ShadingPoints(dr.gather(mi.SurfaceInteraction3f, si, sel),
                                         dr.gather(mi.Color3f, throughput, sel),
-                                        dr.gather(mi.UInt32, pixel, sel)))
+                                        dr.gather(mi.UInt32, pixel, sel),
+                                        sample=dr.gather(mi.UInt32, idx % spp, sel)))
         active = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)
         if depth == max_delta_depth or not dr.any(active):
             break

@@ -30,6 +30,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
 
     #: pairs / entries processed by one kernel launch (bounds the working memory)
     DEFAULT_BATCH = 1 << 21
+    #: camera samples traced in one camera pass at most (its points then split into passes)
+    CAMERA_SAMPLES = 1 << 22
 
     def __init__(self, props: "mi.Properties"):
         require_jit_variant()
@@ -66,9 +68,11 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
     # ---------------------------------------------------------------- render
     def render(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
                develop: bool = True, evaluate: bool = True) -> "mi.TensorXf":
-        """Render in passes of one sample per pixel (each its own camera pass and, with
-        ``fresh_vpls``, its own VPLs and light trees): the memory is that of one pass at
-        any spp."""
+        """Render in passes of one sample per pixel, each with its own VPLs and light trees
+        with ``fresh_vpls``. The camera rays of up to ``CAMERA_SAMPLES`` samples are traced
+        in one camera pass (its cost is partly per call: Mitsuba's emitter lookup with
+        thousands of emitters) and split into the passes: the memory is bounded at any
+        spp."""
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         if spp == 0:
@@ -81,27 +85,32 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         times = dict.fromkeys(("time_vpls_s", "time_prepare_s", "time_camera_s",
                                "time_shading_s"), 0.0)
         n_points = 0
+        size = sensor.film().crop_size()
+        group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
         with dr.suspend_grad():
             for p in range(int(spp)):
                 self._pass = p
+                if p % group == 0:
+                    report("camera pass", p, spp)
+                    tc = _now()
+                    # the first group keeps the render's seed (a 1-spp render's image)
+                    gseed = int(seed) if p == 0 else \
+                        (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) & 0x7FFFFFFF
+                    group_cam = camera_pass(scene, sensor, gseed, min(group, int(spp) - p),
+                                            self.max_delta_depth, not self.hide_emitters)
+                    times["time_camera_s"] += _now() - tc
+                    if p == 0:
+                        # float64 sums: atomics add a pixel's samples in a different order
+                        # from run to run, and float32 sums would differ in their last bits
+                        image = dr.zeros(mi.Float64, group_cam.width * group_cam.height * 3)
+                        self.begin_render(group_cam.width, group_cam.height, int(spp))
+                    if not self.hide_emitters:
+                        image += group_cam.emitted
+                cam = group_cam.of_sample(p % group)
                 report("VPLs and light trees", p, spp)
                 vpls = self.vpls(scene, p)
                 times["time_vpls_s"] += self._time_gen
                 times["time_prepare_s"] += self._time_prep
-                report("camera pass", p, spp)
-                tc = _now()
-                # pass 0 keeps the render's seed (one pass: the image of a 1-spp render)
-                pseed = int(seed) if p == 0 else (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) \
-                    & 0x7FFFFFFF
-                cam = camera_pass(scene, sensor, pseed, 1, self.max_delta_depth)
-                times["time_camera_s"] += _now() - tc
-                if p == 0:
-                    # float64 sums: atomics add a pixel's samples in a different order from
-                    # run to run, and float32 sums would differ in their last bits
-                    image = dr.zeros(mi.Float64, cam.width * cam.height * 3)
-                    self.begin_render(cam.width, cam.height, int(spp))
-                if not self.hide_emitters:
-                    image += cam.emitted
                 ts = _now()
                 self.begin_shading(scene, vpls, cam)
                 n_all = sum(q.count for q in cam.points)
