@@ -90,6 +90,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         with dr.suspend_grad():
             for p in range(int(spp)):
                 self._pass = p
+                report("VPLs and light trees", p, spp)
+                vpls = self.vpls(scene, p)
+                times["time_vpls_s"] += self._time_gen
+                times["time_prepare_s"] += self._time_prep
                 if p % group == 0:
                     report("camera pass", p, spp)
                     tc = _now()
@@ -107,10 +111,6 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                     if not self.hide_emitters:
                         image += group_cam.emitted
                 cam = group_cam.of_sample(p % group)
-                report("VPLs and light trees", p, spp)
-                vpls = self.vpls(scene, p)
-                times["time_vpls_s"] += self._time_gen
-                times["time_prepare_s"] += self._time_prep
                 ts = _now()
                 self.begin_shading(scene, vpls, cam)
                 n_all = sum(q.count for q in cam.points)
