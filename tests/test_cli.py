@@ -366,3 +366,20 @@ def test_llvm_refused_by_drjit(tmp_path, scene_copy):
             env={"DRJIT_LIBLLVM_PATH": ANCIENT_LLVM[0]}, cwd=tmp_path)
     assert_usage_error(p, ANCIENT_LLVM[0], "libllvm19", foreign_lines=1)
     assert "too old" in p.stderr.splitlines()[0]        # Dr.Jit's own line
+
+
+def test_bench_equal_time_writes_rows(tmp_path):
+    """--sweep equal-time: every mode and path at each budget, against a reference."""
+    import json
+
+    out = tmp_path / "et.json"
+    p = cli("bench", "--sweep", "equal-time", "--scene", CBOX_AREA, "--res", "16x12",
+            "--budgets", "1", "2", "--area-vpls", "64", "--ref-spp", "16",
+            "--cache-dir", tmp_path / "ref", "-o", out, timeout=600)
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(out.read_text())
+    modes = {r["mode"] for r in rows}
+    assert modes == {"bounded-none", "bounded-spatial", "stochastic-none",
+                     "stochastic-spatial", "path"}
+    assert {r["budget"] for r in rows} == {1, 2} and all(r["spp"] >= 1 for r in rows)
+    assert all(r["relmse"] >= 0 for r in rows) and "relmse_vs_path" in p.stdout
