@@ -261,6 +261,7 @@ class SpatialCoherence:
         #: (image width, block edge): cluster by image block instead of by grid cell (the
         #: stochastic estimator's image-space baseline, coherence "sharing")
         self.image_blocks = image_blocks
+        self._pre = {}   # kind -> depth-first position of every node (LightTree.preorder)
         #: the stochastic estimator: a cluster's common cut is then every member's cut as
         #: it is (any cut is an unbiased stratification), the search runs once per cluster
         self.estimator = estimator
@@ -382,10 +383,9 @@ class SpatialCoherence:
         return sorted_pts
 
     def _preorder(self, kind: str) -> np.ndarray:
-        cache = self.__dict__.setdefault("_pre", {})
-        if kind not in cache:
-            cache[kind] = self.search.trees[kind].host.preorder()
-        return cache[kind]
+        if kind not in self._pre:
+            self._pre[kind] = self.search.trees[kind].host.preorder()
+        return self._pre[kind]
 
     def _put(self, positions: np.ndarray, res) -> None:
         idx = u32(positions)
@@ -404,10 +404,11 @@ class SpatialCoherence:
         st["singleton_rays"] += int(rays[n_reps:n].sum())
 
     @staticmethod
-    def _expand(off: np.ndarray, values, local: np.ndarray):
+    def _expand(off: np.ndarray, values, local: np.ndarray, *more):
         """Per member k (of cluster ``local[k]``), the entries ``values[off[c]:off[c+1]]``
         of its cluster c, on the device (a batch has millions of entries): the member
-        rank and the value of each entry, and each member's first entry (host)."""
+        rank and the value of each entry, and each member's first entry (host); then
+        the entries of each array in ``more`` (CSR arrays with the same offsets)."""
         c = off[local + 1] - off[local]
         n = int(c.sum())
         first = np.cumsum(c) - c
@@ -420,18 +421,19 @@ class SpatialCoherence:
         rank = dr.cumsum(mark)
         e = dr.arange(mi.UInt32, n)
         at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
-        out = (rank, dr.gather(mi.UInt32, values, at))
+        out = (rank, dr.gather(mi.UInt32, values, at), *(dr.gather(mi.UInt32, v, at) for v in more))
         dr.eval(out)
-        return out[0], out[1], first
+        return (*out[:2], first, *out[2:])
 
-    def _start(self, clusters: np.ndarray, mpts: ShadingPoints, coarsen: bool = True) -> dict:
+    def _start(self, clusters: np.ndarray, mpts: ShadingPoints, coarsen: bool = True):
         """Start entries of a batch of members: the common cut of each one's cluster,
-        coarsened where the member's own bounds allow (:meth:`_coarsen`)."""
+        coarsened where the member's own bounds allow (:meth:`_coarsen`). Returns them
+        (kind -> (point, node)) and the members' point data if the coarsening made it."""
         s = self.search
         local = self._local[clusters]
         start = {}
         coarsen &= self.opts.coarsen
-        pdata = self._pdata = s.point_data(mpts) if coarsen else None
+        pdata = s.point_data(mpts) if coarsen else None
         for kind in s.trees:
             off, nodes = self._cuts[kind]   # every common cut covers every tree
             rank, node, first = self._expand(off, nodes, local)
@@ -440,7 +442,7 @@ class SpatialCoherence:
             start[kind] = (rank, node)
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
             self.stats["nodes_saved"] += max(dr.width(rank) - mpts.count, 0)
-        return start
+        return start, pdata
 
     def _coarsen(self, kind: str, pdata: dict, local, rank, node, first):
         """A member's start cut, coarsened before any ray is traced: two sibling nodes of
@@ -452,10 +454,9 @@ class SpatialCoherence:
         no accuracy, and no ray: the member refines the parent again, and the child that
         shares the parent's representative reuses its visibility."""
         poff, pos, parent = self._pairs[kind]
-        prank, ppos, first_p = self._expand(poff, pos, local)
+        prank, ppos, _, ppar = self._expand(poff, pos, local, parent)
         if not dr.width(prank):
             return rank, node
-        ppar = self._expand(poff, parent, local)[1]
         tree = self.search.trees[kind]
         expect = from_numpy(mi.Float, self._rep_total[local].astype(np.float32))
         eps = dr.opaque(mi.Float, self.search.error_threshold)
@@ -485,7 +486,7 @@ class SpatialCoherence:
         out = {f: dr.gather(type(v), v, base) for f, v in self._result.items()}
         todo = np.flatnonzero(~self._done[a:a + pts.count])
         if self.estimator is not None:   # every point estimated from its cluster's cut
-            start = self._start(self._cluster[a:a + pts.count], pts, coarsen=False)
+            start, _ = self._start(self._cluster[a:a + pts.count], pts, coarsen=False)
             radiance, rays, size = self.estimator.estimate(pts, start, self.key)
             st["shared_cut_entries"] = st.get("shared_cut_entries", 0) + \
                 sum(dr.width(p) for p, _ in start.values())
@@ -493,9 +494,9 @@ class SpatialCoherence:
                              dr.zeros(mi.UInt32, pts.count))
         if todo.size:
             mpts = pts.take(u32(todo))
-            start = self._start(self._cluster[a:a + pts.count][todo], mpts)
+            start, pdata = self._start(self._cluster[a:a + pts.count][todo], mpts)
             n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
-            res = s.search(mpts, start=start, pdata=self._pdata)
+            res = s.search(mpts, start=start, pdata=pdata)
             st["member_nodes"] += s.counters["nodes_evaluated"] - n0
             st["member_rays"] += s.counters["shadow_rays"] - r0
             idx = u32(todo)

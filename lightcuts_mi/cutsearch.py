@@ -543,9 +543,8 @@ def unpad(n: int, *accumulators) -> tuple:
 
 def _add3(target, value: "mi.Color3f", index) -> None:
     """target[index] += value per channel (``target``: a float32 or float64 colour)."""
-    T = type(target[0])
     for c in range(3):
-        scatter_add(target[c], T(value[c]), index)
+        scatter_add(target[c], value[c], index)
 
 
 def _bound_sum(frozen: dict, width: int) -> "mi.Float64":

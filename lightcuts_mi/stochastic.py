@@ -20,6 +20,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .arrays import scatter_add
+from .cutsearch import _add3
 from .shading import ShadingPoints, light_terms
 
 
@@ -52,8 +53,7 @@ class StochasticEstimator:
             mg, ray, active = light_terms(pts, point, tree.lights, light)
             visible = active & ~self.scene.ray_test(ray, active)
             L = dr.select(visible, mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf, 0.0)
-            for c in range(3):
-                scatter_add(total[c], L[c], point)
+            _add3(total, L, point)
             scatter_add(rays, mi.UInt32(active), point)
             scatter_add(size, 1, point)
             dr.eval(total, rays, size)

@@ -293,6 +293,16 @@ def rgb(rng, lo=0.0, hi=1.0):
     return [float(v) for v in rng.uniform(lo, hi, 3)]
 
 
+def set_alpha(d, rng, alpha, p_aniso):
+    """``alpha`` into the microfacet BSDF dict ``d``; with probability ``p_aniso`` as
+    ``alpha_u`` with a random ``alpha_v`` (anisotropic)."""
+    if rng.uniform() < p_aniso:
+        d["alpha_u"] = alpha
+        d["alpha_v"] = float(np.clip(alpha * rng.uniform(0.3, 3), 0.01, 1.0))
+    else:
+        d["alpha"] = alpha
+
+
 def random_bsdf(family, rng, alpha, dist, eta):
     if family == "diffuse":
         return {"type": "diffuse", "reflectance": {"type": "rgb", "value": rgb(rng)}}
@@ -313,11 +323,7 @@ def random_bsdf(family, rng, alpha, dist, eta):
     if family == "roughconductor":
         d = {"type": "roughconductor", "distribution": dist,
              "material": str(rng.choice(["Au", "Cu", "Al", "Ag", "none"]))}
-        if rng.uniform() < 0.35:
-            d["alpha_u"] = alpha
-            d["alpha_v"] = float(np.clip(alpha * rng.uniform(0.3, 3), 0.01, 1.0))
-        else:
-            d["alpha"] = alpha
+        set_alpha(d, rng, alpha, 0.35)
         if rng.uniform() < 0.5:
             d["specular_reflectance"] = {"type": "rgb", "value": rgb(rng, 0.2, 1.0)}
         return d

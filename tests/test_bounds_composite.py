@@ -16,7 +16,7 @@ import drjit as dr
 import mitsuba as mi
 
 from lightcuts_mi import bounds as B
-from test_bounds import (BOX_TYPES, SETTINGS, assert_le, eval_and_bound, random_bsdf, rgb,
+from test_bounds import (BOX_TYPES, SETTINGS, assert_le, eval_and_bound, random_bsdf, rgb, set_alpha,
                          unit)
 
 
@@ -45,11 +45,7 @@ def weight_param(rng):
 def random_dielectric(rng, alpha, dist, eta):
     d = {"type": "roughdielectric", "distribution": dist, "int_ior": eta,
          "ext_ior": float(rng.choice([1.0, 1.0, 1.33]))}
-    if rng.uniform() < 0.3:
-        d["alpha_u"] = alpha
-        d["alpha_v"] = float(np.clip(alpha * rng.uniform(0.3, 3), 0.01, 1.0))
-    else:
-        d["alpha"] = alpha
+    set_alpha(d, rng, alpha, 0.3)
     if rng.uniform() < 0.3:
         d["specular_reflectance"] = {"type": "rgb", "value": rgb(rng, 0.2, 1.0)}
     if rng.uniform() < 0.3:

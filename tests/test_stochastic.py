@@ -72,7 +72,7 @@ def test_clustered_points_get_the_common_cut_entries():
     assert isinstance(sc, SpatialCoherence) and sc.estimator is not None
     pts = sc.order(cam.points[0])
     cl = sc._cluster[:pts.count]
-    start = sc._start(cl, pts, coarsen=False)
+    start, _ = sc._start(cl, pts, coarsen=False)
     for kind, (rank, node) in start.items():
         rank, node = np.array(rank), np.array(node)
         off, nodes = sc._cuts[kind]

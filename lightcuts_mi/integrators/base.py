@@ -49,8 +49,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
 
     # ------------------------------------------------------------------ VPLs
     def vpls(self, scene: "mi.Scene", p: int = 0) -> VPLSet:
-        """The scene's VPLs of pass ``p`` (:meth:`VPLOptions.for_pass`), generated once per
-        scene and parameters and then re-used (pass 0's are kept for the next render)."""
+        """The scene's VPLs of pass ``p`` (:meth:`VPLOptions.for_pass`); the last set made
+        is kept and re-used while the scene and parameters stay the same (renders of one
+        pass, or ``fresh_vpls`` off)."""
         opts = self.vpl_options.for_pass(p)
         key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
