@@ -87,9 +87,8 @@ def run(args) -> list[dict]:
         rays = {}
         for r in range(args.repeats + 1):           # round 0 warms the kernels up
             for m, fn in modes.items():
-                r0 = search.counters["shadow_rays"]
-                t, _ = _timed(fn)
-                rays[m] = search.counters["shadow_rays"] - r0
+                t, out = _timed(fn)
+                rays[m] = sum(int(dr.sum(res.rays)[0]) for res in out)
                 if r:
                     times[m].append(t)
         t_ray = shadow_ray_cost(scene, cam.points[0], max(vpls.lights.values(), key=lambda l: l.count))

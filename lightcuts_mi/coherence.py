@@ -71,9 +71,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .cutsearch import CutResult, CutSearch, over_cut
+from .cutsearch import CutResult, CutSearch, SearchPolicy, over_cut
 from .arrays import from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
-from .shading import ShadingPoints
+from .bounds import dist2_to_box
+from .shading import ShadingPoints, light_terms
+from .strategy import CoherenceStrategy
 
 MODES = ("none", "spatial")
 
@@ -238,7 +240,37 @@ def _select_points(point, node, sample: np.ndarray, n_points: int):
     return dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, node, idx)
 
 
-class SpatialCoherence:
+class CommonCutAdjustments(SearchPolicy):
+    """The sketch's adjustments of a common-cut search (module docstring, 3.), as a
+    policy of the cut search, per representative: ``probe``, a cluster member (a light it
+    sees counts as visible for the representative); ``cell``, the (lo, hi) box of the
+    cluster's grid cell (G_up's distance term is that of the cell corner farthest from
+    the light box: d^2_min to a box is convex, so its maximum over the cell is at a
+    corner, and the bound holds for the whole cell)."""
+
+    def __init__(self, search: CutSearch, probe: ShadingPoints | None = None, cell=None):
+        self.search, self.probe, self.cell = search, probe, cell
+        self.adjusts_visibility = probe is not None
+        self.adjusts_bound = cell is not None
+
+    def g_upper(self, kind, point, x, bmin, bmax, g_up):
+        if kind == "directional":
+            return g_up
+        lo = dr.gather(mi.Point3f, self.cell[0], point)
+        hi = dr.gather(mi.Point3f, self.cell[1], point)
+        d2x = dist2_to_box(x, bmin, bmax)
+        d2c = mi.Float(0.0)
+        for c in range(8):
+            corner = mi.Point3f(*(hi[i] if (c >> i) & 1 else lo[i] for i in range(3)))
+            d2c = dr.maximum(d2c, dist2_to_box(corner, bmin, bmax))
+        return dr.select(d2x > 0, g_up * (d2x / d2c), g_up)
+
+    def visible(self, tree, point, j, unseen):
+        _, ray, act = light_terms(self.probe, point, tree.lights, j, unseen)
+        return act & ~self.search.scene.ray_test(ray, act), mi.UInt32(act)
+
+
+class SpatialCoherence(CoherenceStrategy):
     """Shading with grid-clustered common cuts (see the module docstring).
 
     :meth:`order` clusters all shading points of a camera pass at once, sorts them by
@@ -252,16 +284,14 @@ class SpatialCoherence:
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int, estimator=None,
-                 image_blocks: tuple[int, int] | None = None):
-        self.search = search
+                 image_blocks: tuple[int, int] | None = None, key: int = 0):
+        super().__init__(search, estimator, key)
         #: (image width, block edge): cluster by image block instead of by grid cell (the
         #: stochastic estimator's image-space baseline, coherence "sharing")
         self.image_blocks = image_blocks
         self._pre = {}   # kind -> depth-first position of every node (LightTree.preorder)
-        #: the stochastic estimator: a cluster's common cut is then every member's cut as
-        #: it is (any cut is an unbiased stratification), the search runs once per cluster
-        self.estimator = estimator
-        self.key = 0   #: the estimator's random key of the current pass
+        # (with the stochastic estimator a cluster's common cut is every member's cut as it
+        # is: any cut is an unbiased stratification, the search runs once per cluster)
         self.opts = opts
         self.batch_points = batch_points
         bbox = scene.bbox()
@@ -284,7 +314,11 @@ class SpatialCoherence:
         o = self.opts
         return not (o.adjust_visibility or o.adjust_geometry) and o.common_cut_relax == 1.0
 
-    def order(self, pts: ShadingPoints) -> ShadingPoints:
+    @staticmethod
+    def summary(stats: dict) -> dict:
+        return {**stats, "points_per_cluster": stats["clustered_points"] / max(stats["clusters"], 1)}
+
+    def _order(self, pts: ShadingPoints) -> ShadingPoints:
         """Cluster ``pts``, sort them by cluster and run the searches from the roots: the
         representatives' (their cuts become the common cuts) and the singletons', in one
         wavefront (each batch of :meth:`shade` then holds only members, whose searches
@@ -316,7 +350,6 @@ class SpatialCoherence:
         self._result = {"radiance": dr.zeros(mi.Color3f, n), "bound": dr.zeros(mi.Float, n),
                         "cut_size": dr.zeros(mi.UInt32, n), "rays": dr.zeros(mi.UInt32, n),
                         "nodes": dr.zeros(mi.UInt32, n)}
-        n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
         parts = {k: ([], []) for k in s.trees}
         self._rep_total = np.zeros(multi.size)   # the total a member's coarsening expects
         exact = self.exact_common_cuts
@@ -324,18 +357,23 @@ class SpatialCoherence:
         for a in range(0, roots.size, self.batch_points):
             r = roots[a:a + self.batch_points]
             m = multi[a:a + self.batch_points]   # the clusters of the representatives in r
-            probe = cell = None
+            policy = None
             if not exact:
                 probe = pts.take(u32(cl.far[m])) if self.opts.adjust_visibility else None
+                cell = None
                 if self.opts.adjust_geometry:
                     lo, hi = self.grid.cell_bounds(cl.cell[m])
                     cell = (vec3(mi.Point3f, lo), vec3(mi.Point3f, hi))
-            res = s.search(pts.take(u32(r)), keep_cuts=True, probe=probe, cell=cell,
+                policy = CommonCutAdjustments(s, probe, cell)
+            res = self.run(pts.take(u32(r)), keep_cuts=True, policy=policy,
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
             self._rep_total[a:a + m.size] = np.asarray(res.radiance_mean())[:m.size]
             if exact and not share:
                 self._put(pos[r], res)
                 self._rep_share(res, m.size, r.size)
+            else:
+                st["rep_nodes"] += res.counters["nodes_evaluated"]
+                st["rep_rays"] += res.counters["shadow_rays"] if not exact else 0
             for k, e in res.cuts.items():   # the representatives' cuts only
                 if not e.count:
                     continue
@@ -343,17 +381,13 @@ class SpatialCoherence:
                 parts[k][0].append(np.asarray(dr.gather(mi.UInt32, e.point, rep), np.int64) + a)
                 parts[k][1].append(np.asarray(dr.gather(mi.UInt32, e.node, rep), np.int64))
         if not exact:
-            st["rep_nodes"] += s.counters["nodes_evaluated"] - n0
-            st["rep_rays"] += s.counters["shadow_rays"] - r0
             for a in range(0, singles.size, self.batch_points):
                 r = singles[a:a + self.batch_points]
-                res = s.search(pts.take(u32(r)))
+                res = self.run(pts.take(u32(r)))
                 self._put(pos[r], res)
                 self._rep_share(res, 0, r.size)
         if not share:
             self._done[pos[roots if exact else singles]] = True
-        else:
-            st["rep_nodes"] += s.counters["nodes_evaluated"] - n0
         for k, (rp, nd) in parts.items():
             if not rp:
                 continue
@@ -472,7 +506,7 @@ class SpatialCoherence:
         self.stats["coarsened_nodes"] += dr.width(m)
         return out
 
-    def shade(self, pts: ShadingPoints):
+    def _shade(self, pts: ShadingPoints) -> CutResult:
         """Results for the next batch of the sorted points: the members' searches from
         their common cuts; the points searched in :meth:`order` are copied."""
         s, st = self.search, self.stats
@@ -483,18 +517,15 @@ class SpatialCoherence:
         todo = np.flatnonzero(~self._done[a:a + pts.count])
         if self.estimator is not None:   # every point estimated from its cluster's cut
             start, _ = self._start(self._cluster[a:a + pts.count], pts, coarsen=False)
-            radiance, rays, size = self.estimator.estimate(pts, start, self.key)
             st["shared_cut_entries"] = st.get("shared_cut_entries", 0) + \
                 sum(dr.width(p) for p, _ in start.values())
-            return CutResult(radiance, dr.zeros(mi.Float, pts.count), size, rays,
-                             dr.zeros(mi.UInt32, pts.count))
+            return self.estimate(pts, start)
         if todo.size:
             mpts = pts.take(u32(todo))
             start, pdata = self._start(self._cluster[a:a + pts.count][todo], mpts)
-            n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
-            res = s.search(mpts, start=start, pdata=pdata)
-            st["member_nodes"] += s.counters["nodes_evaluated"] - n0
-            st["member_rays"] += s.counters["shadow_rays"] - r0
+            res = self.run(mpts, start=start, pdata=pdata)
+            st["member_nodes"] += res.counters["nodes_evaluated"]
+            st["member_rays"] += res.counters["shadow_rays"]
             idx = u32(todo)
             for f in out:
                 scatter(out[f], getattr(res, f), idx)

@@ -31,7 +31,7 @@ import numpy as np
 
 from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, vec3
 from .bounds import _cos_cone_box as cos_cone_box
-from .bounds import box_cos_bound, dist2_to_box, g_upper, has_glossy, m_upper, point_material
+from .bounds import box_cos_bound, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import ShadingPoints, exact_sum, light_terms
 from .vpls import PointLights
@@ -79,15 +79,20 @@ class Entries:
     est: "mi.Color3f"     #: mgv * I_node
     err: "mi.Float"       #: error bound (mean RGB), 0 for leaves
     vis: "mi.Bool"        #: the representative is visible (unoccluded and M*G > 0)
+    state: dict = field(default_factory=dict)   #: the policy's per-entry arrays
 
     @property
     def count(self) -> int:
         return dr.width(self.point)
 
+    def arrays(self) -> tuple:
+        return (self.point, self.node, self.mgv, self.est, self.err, self.vis,
+                *self.state.values())
+
     def take(self, idx) -> "Entries":
-        return Entries(dr.gather(mi.UInt32, self.point, idx), dr.gather(mi.UInt32, self.node, idx),
-                       dr.gather(mi.Color3f, self.mgv, idx), dr.gather(mi.Color3f, self.est, idx),
-                       dr.gather(mi.Float, self.err, idx), dr.gather(mi.Bool, self.vis, idx))
+        g = lambda v: dr.gather(type(v), v, idx)  # noqa: E731
+        return Entries(g(self.point), g(self.node), g(self.mgv), g(self.est), g(self.err),
+                       g(self.vis), {k: g(v) for k, v in self.state.items()})
 
 
 @dataclass
@@ -100,6 +105,8 @@ class CutResult:
     rays: "mi.UInt32"
     nodes: "mi.UInt32"
     cuts: dict = field(default_factory=dict)   #: kind -> Entries (final cut) if keep_cuts
+    #: the search's counters (:data:`COUNTERS`; ``unbounded_points``: BSDF name -> points)
+    counters: dict = field(default_factory=dict)
 
     def radiance_mean(self) -> "mi.Float":
         """The per-point total the threshold is relative to (mean of RGB)."""
@@ -108,6 +115,76 @@ class CutResult:
 
 def _mean(c):
     return (c[0] + c[1] + c[2]) * (1.0 / 3.0)
+
+
+#: what a search counts: nodes evaluated (a representative's M G V and the bound), shadow
+#: rays traced, children that reused their parent's visibility, wavefront steps, points
+#: whose cut reached the size cap before every node met the threshold (limited), and of
+#: those the points of a BSDF without a bound, summed exactly (exact)
+COUNTERS = ("nodes_evaluated", "shadow_rays", "shadow_rays_reused", "steps",
+            "limited_points", "exact_points")
+
+
+def new_counters() -> dict:
+    """Zeroed search counters (:data:`COUNTERS`, ``unbounded_points`` per BSDF name)."""
+    return {**dict.fromkeys(COUNTERS, 0), "unbounded_points": {}}
+
+
+def fold(total: dict, part: dict, settings: tuple = ()) -> dict:
+    """Add the numbers of ``part`` into ``total`` (nested dicts too; other values, and the
+    keys in ``settings``: the last one's); returns ``total``."""
+    for k, v in part.items():
+        if k in settings:
+            total[k] = v
+        elif isinstance(v, dict):
+            fold(total.setdefault(k, {}), v, settings)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool) and \
+                isinstance(total.get(k, 0), (int, float)):
+            total[k] = total.get(k, 0) + v
+        else:
+            total[k] = v
+    return total
+
+
+class SearchPolicy:
+    """What a coherence mode changes in :meth:`CutSearch.search`; the defaults are Walter's
+    lightcuts. The search calls a hook only where its flag is set, so a policy pays for
+    nothing it does not change.
+
+    * ``stateful``: entries carry arrays of their own (:meth:`start_state` for the start
+      cut, :meth:`child_state` for children), gathered and kept with the entries;
+    * ``settles``: :meth:`settle` accepts new entries without evaluating them (no
+      representative, no ray: reconstruction's interpolated and dropped nodes): they are
+      final cut nodes with the given estimate and no bound;
+    * ``adjusts_bound``: :meth:`g_upper` lowers the geometric bound (a common cut's
+      geometry-based adjustment);
+    * ``adjusts_visibility``: :meth:`visible` may see a light that the point does not (a
+      common cut's visibility-based adjustment).
+    """
+
+    stateful = settles = adjusts_bound = adjusts_visibility = False
+
+    def start_state(self, kind: str, point, node) -> dict:
+        return {}
+
+    def child_state(self, kind: str, state: dict, node, left) -> dict:
+        """The state of the children of entries with ``state`` at ``node`` (``left``: the
+        left child's lanes)."""
+        return {}
+
+    def settle(self, kind: str, pts: ShadingPoints, pdata: dict, point, node, state: dict,
+               total: "mi.Float") -> tuple:
+        """Per new entry, whether it is accepted as is, and its estimate (Color3f);
+        ``total``: the points' running totals (mean RGB)."""
+        raise NotImplementedError
+
+    def g_upper(self, kind: str, point, x, bmin, bmax, g_up) -> "mi.Float":
+        return g_up
+
+    def visible(self, tree: "DeviceTree", point, j, unseen) -> tuple:
+        """Lanes of ``unseen`` (the representative j occluded at the point) that count as
+        visible, and the shadow rays that took (UInt32 per lane)."""
+        raise NotImplementedError
 
 
 class CutSearch:
@@ -133,20 +210,6 @@ class CutSearch:
         #: False: no shadow rays, every representative counts as visible (the cuts of the
         #: stochastic estimator, which traces its own rays, are chosen so)
         self.visibility = visibility
-        self._counters = {"nodes_evaluated": 0, "steps": 0}
-        self._counters.update(shadow_rays=0, shadow_rays_reused=0, limited_points=0,
-                              exact_points=0)
-
-    @property
-    def counters(self) -> dict:
-        """nodes_evaluated, shadow_rays, shadow_rays_reused, steps, limited_points (points
-        whose cut reached max_cut_size before every node met the threshold), exact_points
-        (of those, the points of a BSDF without a bound, summed exactly) and
-        unbounded_points (points per BSDF without a bound) so far; ray counts are summed
-        per point and added when a search ends."""
-        out = dict(self._counters)
-        out["unbounded_points"] = dict(out.get("unbounded_points", {}))
-        return out
 
     # ---------------------------------------------------------------- pieces
     def point_data(self, pts: ShadingPoints) -> dict:
@@ -156,26 +219,14 @@ class CutSearch:
                 "wo": mi.Vector3f(si.to_world(si.wi)),
                 "pm": point_material(self.materials, si)}
 
-    def bound(self, tree: DeviceTree, pdata: dict, point, node, cell=None) -> "mi.Float":
-        """Error bound ``M_up G_up I`` (mean RGB) of the entries (point, node); 0 for leaves.
-
-        ``cell``: (lo, hi) boxes per point; G_up's distance term is then that of the
-        box's farthest corner (the geometry-based adjustment of a common cut, after the
-        sketch's smallest G_up over the 8 corners: d_min to a light box is convex, so its
-        maximum over the cell is at a corner)."""
+    def bound(self, tree: DeviceTree, pdata: dict, point, node,
+              policy: SearchPolicy | None = None) -> "mi.Float":
+        """Error bound ``M_up G_up I`` (mean RGB) of the entries (point, node); 0 for leaves
+        (``policy``: its :meth:`SearchPolicy.g_upper` if it adjusts the bound)."""
         x, bmin, bmax, axis, cos_half, clamp = self._node(tree, pdata, point, node)
         g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
-        if cell is not None and tree.kind != "directional":
-            # the distance term of the cell corner farthest from the cluster (the maximum
-            # of the convex d^2_min over the cell is at a corner, so this only lowers G_up)
-            lo = dr.gather(mi.Point3f, cell[0], point)
-            hi = dr.gather(mi.Point3f, cell[1], point)
-            d2x = dist2_to_box(x, bmin, bmax)
-            d2c = mi.Float(0.0)
-            for c in range(8):
-                corner = mi.Point3f(*(hi[i] if (c >> i) & 1 else lo[i] for i in range(3)))
-                d2c = dr.maximum(d2c, dist2_to_box(corner, bmin, bmax))
-            g_up = dr.select(d2x > 0, g_up * (d2x / d2c), g_up)
+        if policy is not None and policy.adjusts_bound:
+            g_up = policy.g_upper(tree.kind, point, x, bmin, bmax, g_up)
         m_up = self._m_up(tree, pdata, point, x, bmin, bmax)
         I = dr.gather(mi.Color3f, tree.intensity, node)
         leaf = node < tree.n_lights
@@ -227,14 +278,11 @@ class CutSearch:
         return dr.select(dr.isfinite(g), m * g, 0.0)
 
     def evaluate(self, tree: DeviceTree, pts: ShadingPoints, pdata: dict, point, node,
-                 mgv_in=None, reuse=None, vis_in=None, probe: ShadingPoints | None = None,
-                 cell=None) -> Entries:
-        """Estimates and bounds of the entries (point, node); ``reuse`` lanes copy
-        ``mgv_in``/``vis_in`` instead of evaluating the representative.
-
-        ``probe``: one other shading point per point (a cluster member): a light that the
-        probe sees but the point does not counts as visible (the visibility-based
-        adjustment of a common cut). ``cell``: see :meth:`bound`."""
+                 mgv_in=None, reuse=None, vis_in=None,
+                 policy: SearchPolicy | None = None) -> tuple:
+        """Estimates and bounds of the entries (point, node), and the shadow rays traced per
+        entry; ``reuse`` lanes copy ``mgv_in``/``vis_in`` instead of evaluating the
+        representative (``policy``: its visibility and bound adjustments)."""
         n_new = dr.width(point)
         if n_new > self.MAX_LANES:  # bound the transient memory of one evaluation
             parts, traced = [], []
@@ -243,7 +291,7 @@ class CutSearch:
                 idx = index_range(a, min(n_new - a, self.MAX_LANES))
                 g = lambda v: None if v is None else dr.gather(type(v), v, idx)  # noqa: E731
                 e, t = self.evaluate(tree, pts, pdata, g(point), g(node), g(mgv_in), g(reuse),
-                                     g(vis_in), probe, cell)
+                                     g(vis_in), policy)
                 parts.append(e)
                 traced.append(t)
             return _concat_many(parts), concat(traced)
@@ -256,17 +304,16 @@ class CutSearch:
         else:
             occluded, traced = mi.Bool(False), dr.zeros(mi.UInt32, dr.width(point))
         vis = act & ~occluded
-        if probe is not None:
-            _, pray, pact = light_terms(probe, point, tree.lights, j, act & occluded)
-            vis |= pact & ~self.scene.ray_test(pray, pact)
-            traced += mi.UInt32(pact)
+        if policy is not None and policy.adjusts_visibility:
+            seen, t = policy.visible(tree, point, j, act & occluded)
+            vis |= seen
+            traced += t
         mgv = dr.select(vis, mg, 0.0)
         if reuse is not None:
             mgv = dr.select(reuse, mgv_in, mgv)
             vis = dr.select(reuse, vis_in, vis)
         I = dr.gather(mi.Color3f, tree.intensity, node)
-        err = self.bound(tree, pdata, point, node, cell)
-        self._counters["nodes_evaluated"] += n_new
+        err = self.bound(tree, pdata, point, node, policy)
         e = Entries(mi.UInt32(point), mi.UInt32(node), mgv, mgv * I, err, vis)
         dr.eval(e.point, e.node, e.mgv, e.est, e.err, e.vis, traced)
         return e, traced
@@ -289,15 +336,14 @@ class CutSearch:
 
     # ---------------------------------------------------------------- search
     def search(self, pts: ShadingPoints, start: dict | None = None, keep_cuts: bool = False,
-               probe: ShadingPoints | None = None, cell=None,
-               threshold_scale: float = 1.0, final_check: bool = True,
-               pdata: dict | None = None) -> CutResult:
+               policy: SearchPolicy | None = None, threshold_scale: float = 1.0,
+               final_check: bool = True, pdata: dict | None = None) -> CutResult:
         """Refine cuts for every point of ``pts``. ``start``: kind -> (point, node) arrays of
         a starting cut (every light of the kind covered once per point), default the roots.
-        ``probe``, ``cell`` and ``threshold_scale`` (the threshold is multiplied by it) adjust
-        a common-cut search (see :meth:`evaluate`). ``final_check=False`` skips the
-        re-check of the frozen entries against the final totals (a common cut only needs
-        to be a valid starting cut: the members' own searches apply the full rule).
+        ``policy``: what a coherence mode changes (:class:`SearchPolicy`). The threshold is
+        multiplied by ``threshold_scale``; ``final_check=False`` skips the re-check of the
+        frozen entries against the final totals (a common cut only needs to be a valid
+        starting cut: the members' own searches apply the full rule).
 
         Only the *frontier* (the entries created by the last step) is examined in a step:
         an entry that is not refined is frozen, and each point keeps a running total and
@@ -307,6 +353,7 @@ class CutSearch:
         under Walter's stopping rule, at a cost proportional to the nodes evaluated rather
         than to (steps x cut size). A point whose candidates did not all fit in
         ``max_cut_size`` refines its largest-bound entries that fit and is then final.
+        Entries that the policy settles are final cut nodes (never refined, no bound).
 
         ``error_bound="total"`` (a per-pixel guarantee): at the end of a round, a point
         whose cut's bounds sum to more than ``eps`` times its total lowers its own node
@@ -316,11 +363,15 @@ class CutSearch:
         sum falls as the cut is refined) or its cut is at ``max_cut_size``.
         """
         P = pts.count
+        counters = new_counters()
         if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
             z = dr.zeros(mi.UInt32, 0)
-            return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z)
+            return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z,
+                             counters=counters)
         pdata = self.point_data(pts) if pdata is None else pdata   # (or the caller's)
         start = start if start is not None else self.start_entries(P)
+        stateful = policy is not None and policy.stateful
+        settles = policy is not None and policy.settles
         Pw = accumulator_width(P)
         rays = dr.zeros(mi.UInt32, Pw)
         reused = dr.zeros(mi.UInt32, Pw)
@@ -336,15 +387,39 @@ class CutSearch:
         frozen = {k: [] for k in start}   # parts checked at the end of a round
         fresh = {k: [] for k in start}    # parts frozen in the current round
         checked = dr.full(mi.Float, dr.inf, Pw)  # totals at the last check
+
+        def enter(kind, point, node, state, mgv_in=None, reuse=None, vis_in=None):
+            """New cut nodes: settled by the policy or evaluated; the evaluated ones, as
+            Entries (None if none)."""
+            scatter_add(nodes, 1, point)
+            if settles:
+                final, est = policy.settle(kind, pts, pdata, point, node, state,
+                                           mi.Float(_mean(total)))
+                _add3(total, est, point)
+                keep = dr.compress(~final)
+                if dr.width(keep) == 0:
+                    return None
+                if dr.width(keep) < dr.width(point):
+                    g = lambda v: None if v is None else dr.gather(type(v), v, keep)  # noqa: E731
+                    point, node, mgv_in, reuse, vis_in = map(g, (point, node, mgv_in, reuse, vis_in))
+                    state = {k: g(v) for k, v in state.items()}
+            e, traced = self.evaluate(self.trees[kind], pts, pdata, point, node, mgv_in, reuse,
+                                      vis_in, policy)
+            e.state = state
+            counters["nodes_evaluated"] += e.count
+            _add3(total, e.est, e.point)
+            scatter_add(rays, traced, e.point)
+            if reuse is not None:
+                scatter_add(reused, 1, e.point, reuse)
+            return e
+
         front = {}
         for kind, (pidx, node) in start.items():
-            e, traced = self.evaluate(self.trees[kind], pts, pdata, pidx, node,
-                                      probe=probe, cell=cell)
-            front[kind] = e
-            _add3(total, e.est, e.point)
-            scatter_add(size, 1, e.point)
-            scatter_add(nodes, 1, e.point)
-            scatter_add(rays, traced, e.point)
+            scatter_add(size, 1, pidx)
+            e = enter(kind, pidx, node,
+                      policy.start_state(kind, pidx, node) if stateful else {})
+            if e is not None:
+                front[kind] = e
         eps = dr.opaque(mi.Float, self.error_threshold * threshold_scale)
         max_cut = dr.opaque(mi.UInt32, self.max_cut_size)
         steps = 0
@@ -389,6 +464,8 @@ class CutSearch:
                         fresh[k].append(e.take(kidx))
                     tree = self.trees[k]
                     par = e.take(ridx)
+                    _add3(total, -par.est, par.point)
+                    scatter_add(size, 1, par.point)
                     # children: lane i < n is the left child of parent i, lane n + i the right
                     # (gathers fused into the evaluation kernel, no copies)
                     n = dr.width(ridx)
@@ -396,22 +473,23 @@ class CutSearch:
                     # n is opaque: as a literal it would change the kernel's hash, and the
                     # (fused) evaluation kernel would be recompiled for every new count
                     n = dr.opaque(mi.UInt32, n)
-                    pi = dr.select(lane < n, lane, lane - n)
+                    left = lane < n
+                    pi = dr.select(left, lane, lane - n)
                     pnode = dr.gather(mi.UInt32, par.node, pi)
-                    child = dr.select(lane < n, dr.gather(mi.UInt32, tree.left, pnode),
+                    child = dr.select(left, dr.gather(mi.UInt32, tree.left, pnode),
                                       dr.gather(mi.UInt32, tree.right, pnode))
                     reuse = dr.gather(mi.UInt32, tree.rep, child) == \
                         dr.gather(mi.UInt32, tree.rep, pnode)
-                    new, traced = self.evaluate(tree, pts, pdata, dr.gather(mi.UInt32, par.point, pi),
-                                                child, dr.gather(mi.Color3f, par.mgv, pi), reuse,
-                                                dr.gather(mi.Bool, par.vis, pi), probe, cell)
-                    _add3(total, new.est, new.point)
-                    _add3(total, -par.est, par.point)
-                    scatter_add(size, 1, par.point)
-                    scatter_add(nodes, 1, new.point)
-                    scatter_add(rays, traced, new.point)
-                    scatter_add(reused, 1, new.point, reuse)
-                    nxt[k] = new
+                    state = {}
+                    if stateful:
+                        state = policy.child_state(
+                            k, {f: dr.gather(type(v), v, pi) for f, v in par.state.items()},
+                            pnode, left)
+                    new = enter(k, dr.gather(mi.UInt32, par.point, pi), child, state,
+                                dr.gather(mi.Color3f, par.mgv, pi), reuse,
+                                dr.gather(mi.Bool, par.vis, pi))
+                    if new is not None:
+                        nxt[k] = new
                 dr.eval(total, size, limited, nodes, rays, reused)
                 front = nxt
                 steps += 1
@@ -469,9 +547,9 @@ class CutSearch:
             checked = tot
             if not again:
                 break
-        self._counters["steps"] += steps
-        self._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
-        self._counters["limited_points"] += int(dr.count(limited)[0])
+        counters["steps"] = steps
+        counters["shadow_rays_reused"] = int(dr.sum(reused)[0])
+        counters["limited_points"] = int(dr.count(limited)[0])
         bound = _bound_sum(frozen, Pw)
         cuts = {}
         for k, parts in frozen.items():
@@ -481,11 +559,11 @@ class CutSearch:
         radiance, bound, size, rays, nodes, limited = unpad(P, total, bound, size, rays, nodes,
                                                             limited)
         if final_check and self.visibility:   # (without: the stochastic estimator's cuts)
-            self._exact_unbounded(pts, pdata, limited, radiance, bound, rays)
-        self._counters["shadow_rays"] += int(dr.sum(rays)[0])
-        return CutResult(radiance, bound, size, rays, nodes, cuts)
+            self._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
+        counters["shadow_rays"] = int(dr.sum(rays)[0])
+        return CutResult(radiance, bound, size, rays, nodes, cuts, counters)
 
-    def _exact_unbounded(self, pts, pdata, limited, radiance, bound, rays) -> None:
+    def _exact_unbounded(self, pts, pdata, limited, radiance, bound, rays, counters) -> None:
         """Points whose BSDF has no bound (+inf) and whose cut stopped at ``max_cut_size``:
         their representatives' estimate has no guarantee at all (a glossy transmission
         lobe came out 26% dark), so they get the exact sum over all lights instead (their
@@ -495,7 +573,7 @@ class CutSearch:
         unb = pdata["pm"].unbounded
         if not dr.any(unb):
             return
-        u = self._counters.setdefault("unbounded_points", {})
+        u = counters["unbounded_points"]
         for name, n in unbounded_names(self.materials, pts.si, unb).items():
             u[name] = u.get(name, 0) + n
         idx = dr.compress(unb & limited)
@@ -507,7 +585,7 @@ class CutSearch:
         scatter(bound, 0.0, idx)
         scatter(rays, dr.gather(mi.UInt32, rays, idx) + r, idx)
         dr.eval(radiance, bound, rays)
-        self._counters["exact_points"] += dr.width(idx)
+        counters["exact_points"] += dr.width(idx)
 
 
 def unbounded_names(table, si: "mi.SurfaceInteraction3f", mask: "mi.Bool") -> dict:
@@ -564,8 +642,9 @@ def _concat_many(parts: list):
     if len(parts) == 1:
         return parts[0]
     cat = lambda f: concat([getattr(p, f) for p in parts])  # noqa: E731
-    out = Entries(cat("point"), cat("node"), cat("mgv"), cat("est"), cat("err"), cat("vis"))
-    dr.eval(out.point, out.node, out.mgv, out.est, out.err, out.vis)
+    out = Entries(cat("point"), cat("node"), cat("mgv"), cat("est"), cat("err"), cat("vis"),
+                  {k: concat([p.state[k] for p in parts]) for k in parts[0].state})
+    dr.eval(*out.arrays())
     return out
 
 

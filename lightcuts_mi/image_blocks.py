@@ -23,11 +23,11 @@ import numpy as np
 from .arrays import from_numpy, host3, scatter, u32
 from .cutsearch import CutResult, CutSearch
 from .shading import ShadingPoints
+from .strategy import CoherenceStrategy
 from .vpls import geometry
 
 
 _ROLE_FALLBACK, _ROLE_CORNER, _ROLE_INTERIOR = 0, 1, 2
-_NONE = 0xFFFFFFFF
 
 
 @dataclass
@@ -56,10 +56,6 @@ class ImageCoherenceOptions:
         return out
 
 
-def _gather(v, idx):
-    return dr.gather(type(v), v, idx)
-
-
 @dataclass
 class _Leaves:
     """Leaf blocks of the quadtree (host arrays)."""
@@ -74,13 +70,14 @@ class _Leaves:
     pixel_leaf: np.ndarray  #: per pixel, its leaf block
 
 
-class _ImageCoherence:
+class _ImageCoherence(CoherenceStrategy):
     """Shared machinery: primary points, quadtree blocks, corner cuts, batching."""
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
                  height: int, batch_points: int):
         opts.validate()
-        self.search, self.scene, self.opts = search, scene, opts
+        super().__init__(search)
+        self.scene, self.opts = scene, opts
         self.W, self.H = int(width), int(height)
         self.batch_points = int(batch_points)
         self._primary_done = False
@@ -105,11 +102,12 @@ class _ImageCoherence:
         pixels = pixels[(self._pix2corner[pixels] < 0) & (pix2pt[pixels] >= 0)]
         if pixels.size == 0:
             return
-        n0, r0 = s.counters["nodes_evaluated"], s.counters["shadow_rays"]
         for a in range(0, pixels.size, self.batch_points):
             px = pixels[a:a + self.batch_points]
             cp = pts.take(u32(pix2pt[px]))
-            res = s.search(cp, keep_cuts=True)
+            res = self.run(cp, keep_cuts=True)
+            self.stats["corner_nodes"] += res.counters["nodes_evaluated"]
+            self.stats["corner_rays"] += res.counters["shadow_rays"]
             base = self.n_corners
             self._pix2corner[px] = base + np.arange(px.size)
             self.n_corners += px.size
@@ -127,8 +125,6 @@ class _ImageCoherence:
                                        np.asarray(e.vis, bool),
                                        np.asarray(dr.select(e.vis, G, 0.0), np.float64)))
         self.stats["corner_samples"] += int(pixels.size)
-        self.stats["corner_nodes"] += s.counters["nodes_evaluated"] - n0
-        self.stats["corner_rays"] += s.counters["shadow_rays"] - r0
 
     def _corner_radiance(self) -> np.ndarray:
         return np.concatenate([r[0] for r in self._c_res]) if self._c_res else np.zeros((0, 3))
@@ -188,7 +184,7 @@ class _ImageCoherence:
         return lv
 
     # ------------------------------------------------------------- interface
-    def order(self, pts: ShadingPoints) -> ShadingPoints:
+    def _order(self, pts: ShadingPoints) -> ShadingPoints:
         """Classify the points (corner / interior / fallback), compute the corner cuts and
         sort the points by block. Only the first point list of a render is treated."""
         if self._primary_done or pts.count == 0:
@@ -244,9 +240,9 @@ class _ImageCoherence:
     def _prepare(self, leaves: _Leaves) -> None:
         pass
 
-    def shade(self, pts: ShadingPoints) -> CutResult:
+    def _shade(self, pts: ShadingPoints) -> CutResult:
         """Results for the next batch of the ordered points."""
-        s, st = self.search, self.stats
+        st = self.stats
         sl = slice(self._cursor, self._cursor + pts.count)
         self._cursor += pts.count
         role, leaf, corner, pix = self._role[sl], self._leaf[sl], self._corner[sl], self._pix[sl]
@@ -269,16 +265,16 @@ class _ImageCoherence:
                               u32(cr[3][c])))
         fi = np.flatnonzero(role == _ROLE_FALLBACK)
         if fi.size:
-            r0 = s.counters["shadow_rays"]
-            put(fi, s.search(pts.take(u32(fi))))
+            res = self.run(pts.take(u32(fi)))
+            put(fi, res)
             st["fallback_points"] += int(fi.size)
-            st["fallback_rays"] += s.counters["shadow_rays"] - r0
+            st["fallback_rays"] += res.counters["shadow_rays"]
         ii = np.flatnonzero(role == _ROLE_INTERIOR)
         if ii.size:
-            r0 = s.counters["shadow_rays"]
-            put(ii, self._shade_interior(pts.take(u32(ii)), leaf[ii], pix[ii]))
+            res = self._shade_interior(pts.take(u32(ii)), leaf[ii], pix[ii])
+            put(ii, res)
             st["interior_points"] += int(ii.size)
-            st["interior_rays"] += s.counters["shadow_rays"] - r0
+            st["interior_rays"] += res.counters["shadow_rays"]
         dr.eval(out)
         return CutResult(out["radiance"], out["bound"], out["cut_size"], out["rays"], out["nodes"])
 
@@ -289,6 +285,7 @@ class _ImageCoherence:
         return self._cr_cache[1]
 
     def _shade_interior(self, pts, leaf, pix) -> CutResult:
+        """The interior points' results (a search run by :meth:`run`)."""
         raise NotImplementedError
 
 

@@ -28,11 +28,12 @@ index per corner, so going down the tree is a gather. At each entry:
    pixel's running total (mean RGB), and the pixel's own bound of ``n`` is within
    ``error_threshold`` of that total -> interpolated: ``M_p`` times the bilinear
    interpolation (the pixel's position in the block) of the ``g_c``, no shadow ray.
-4. otherwise a normal lightcut node: ``CutSearch.evaluate`` (shadow ray unless the
-   child shares its parent's representative) and ``CutSearch.bound``; it is refined
-   (its children go through 1-4 again) when its bound exceeds ``error_threshold``
-   times the pixel's running total (which includes its interpolated nodes), with the
-   same final check against the final totals as ``CutSearch.search``.
+4. otherwise a normal lightcut node: the traversal *is* ``CutSearch.search`` with a
+   :class:`ReconstructionPolicy` that settles the entries of 2. and 3. (they are final cut
+   nodes); the rest are evaluated (shadow ray unless the child shares its parent's
+   representative), refined when their bound exceeds ``error_threshold`` times the
+   pixel's running total (which includes its interpolated nodes) and re-checked against
+   the final totals, as every lightcut.
 
 Interpolated and dropped nodes are final (not refined). Choices/simplifications the
 paper leaves open or that a wavefront needs, and why:
@@ -51,9 +52,9 @@ paper leaves open or that a wavefront needs, and why:
   criterion); relative to the node itself interpolation almost never passes on nearby area lights (G varies by more than 2% across a block);
 * "occluded" at a corner is the cut's visibility flag (a representative behind the
   corner's surface or facing away from it counts as not seen);
-* ``max_cut_size``: a pixel whose refinement candidates do not fit stops refining
-  (CutSearch refines its largest bounds first); ``bound`` in the result sums the
-  evaluated nodes' bounds only.
+* ``max_cut_size``: as every search, a pixel whose refinement candidates do not fit
+  refines its largest bounds that fit; ``bound`` in the result sums the evaluated
+  nodes' bounds only.
 
 Rays *saved* counts the interpolated and dropped nodes whose representative has
 ``M G > 0`` at the pixel and differs from the parent's (those would have cost a ray).
@@ -66,11 +67,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import concat, from_numpy, host3, scatter, scatter_add, u32, vec3
-from .cutsearch import CutResult, CutSearch, _add3, _mean, accumulator_width, unpad
+from .arrays import from_numpy, host3, u32, vec3
+from .cutsearch import CutSearch, SearchPolicy, _mean
 from .shading import ShadingPoints
 from .vpls import geometry
-from .image_blocks import _NONE, ImageCoherenceOptions, _gather, _ImageCoherence, _Leaves, _upper_trees
+from .image_blocks import ImageCoherenceOptions, _ImageCoherence, _Leaves, _upper_trees
 
 
 @dataclass
@@ -135,21 +136,6 @@ def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
     return M, act & (dr.max(M * G) > 0)
 
 
-def _take(d: dict, idx) -> dict:
-    return {k: _gather(v, idx) for k, v in d.items()}
-
-
-def _concat(parts: list) -> dict | None:
-    parts = [p for p in parts if dr.width(p["point"])]
-    if not parts:
-        return None
-    if len(parts) == 1:
-        return parts[0]
-    out = {k: concat([p[k] for p in parts]) for k in parts[0]}
-    dr.eval(out)
-    return out
-
-
 class ReconstructionCoherence(_ImageCoherence):
     """Walter et al. 2005 reconstruction cuts (see the module docstring)."""
 
@@ -202,186 +188,103 @@ class ReconstructionCoherence(_ImageCoherence):
         self._block_cid = self._pix2corner[leaves.corners]
 
     def _shade_interior(self, pts, leaf, pix):
-        s, st = self.search, self.stats
         lv = self._leaves
-        P = pts.count
         x, y = pix % self.W, pix // self.W
         u = (x - lv.x0[leaf]) / np.maximum(lv.x1[leaf] - lv.x0[leaf], 1)
         v = (y - lv.y0[leaf]) / np.maximum(lv.y1[leaf] - lv.y0[leaf], 1)
         w = np.stack([(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v], 1)
-        cid = self._block_cid[leaf]
-        wts = [from_numpy(mi.Float, w[:, c]) for c in range(4)]
-        cids = [u32(cid[:, c]) for c in range(4)]
-        pdata = s.point_data(pts)
-        eps = dr.opaque(mi.Float, s.error_threshold)
-        max_cut = dr.opaque(mi.UInt32, s.max_cut_size)
-        Pw = accumulator_width(P)   # per-point accumulators (see there)
-        total = dr.zeros(mi.Color3d, Pw)   # (double: see CutSearch.search)
-        size = dr.zeros(mi.UInt32, Pw)
-        rays = dr.zeros(mi.UInt32, Pw)
-        nodes = dr.zeros(mi.UInt32, Pw)
-        limited = dr.zeros(mi.Bool, Pw)
-        refined = dr.zeros(mi.UInt32, Pw)   # cut size = size - refined
-        reused = dr.zeros(mi.UInt32, Pw)
-        saved = mi.UInt32(0)
-        counts = {"interpolated_nodes": mi.UInt32(0), "dropped_nodes": mi.UInt32(0),
-                  "evaluated_nodes": mi.UInt32(0), "below_nodes": mi.UInt32(0)}
-        front = {}
-        for kind, tree in s.trees.items():
-            rec = self._records[kind]
-            e = {"point": dr.arange(mi.UInt32, P), "node": dr.full(mi.UInt32, tree.root, P),
-                 "prep": dr.full(mi.UInt32, _NONE, P),
-                 "pmgv": dr.zeros(mi.Color3f, P), "pvis": dr.zeros(mi.Bool, P)}
-            for c in range(4):
-                e[f"r{c}"] = dr.gather(mi.UInt32, rec.root, cids[c])
-                e[f"b{c}"] = dr.zeros(mi.Bool, P)
-            front[kind] = e
-        frozen = {k: [] for k in s.trees}   # evaluated entries not refined (+ their est/err)
+        policy = ReconstructionPolicy(self.search, self._records, w, self._block_cid[leaf],
+                                      self.allow_drop, self.allow_interpolation)
+        res = self.run(pts, policy=policy)
+        for k, v in policy.counts.items():
+            self.stats[k] += int(v[0])
+        self.stats["evaluated_nodes"] += res.counters["nodes_evaluated"]
+        self.stats["limited_points"] += res.counters["limited_points"]
+        return res
 
-        def classify(kind, e):
-            """Drop / interpolate / evaluate the new entries; returns the evaluated ones."""
-            nonlocal saved
-            tree, rec = s.trees[kind], self._records[kind]
-            pt, node = e["point"], e["node"]
-            I = dr.gather(mi.Color3f, tree.intensity, node)
-            j = dr.gather(mi.UInt32, tree.rep, node)
-            below_all = e["b0"] & e["b1"] & e["b2"] & e["b3"]
-            cand = ~below_all
-            M, act = _material_term(pts, pt, tree.lights, j, cand)
-            occ_all, vis_all, at_below = mi.Bool(True), mi.Bool(True), mi.Bool(True)
-            lo, hi = mi.Float(dr.inf), mi.Float(-dr.inf)
-            interp = dr.zeros(mi.Color3f, dr.width(pt))
-            for c in range(4):
-                r, b = e[f"r{c}"], e[f"b{c}"]
-                nv = dr.gather(mi.UInt32, rec.nvis, r)
-                at_below &= b | dr.gather(mi.Bool, rec.is_cut, r)
-                occ_all &= nv == 0
-                vis_all &= nv == dr.gather(mi.UInt32, rec.ncut, r)
-                # the corner's illumination G V I of the cluster: at/above its cut, its
-                # cut's estimate of the cluster divided by its own M toward j_n; below its
-                # cut node m, m's G V times I_n
-                g = dr.select(b, dr.gather(mi.Float, rec.gv, r) * I,
-                              dr.gather(mi.Color3f, rec.g_at, r, cand & ~b))
-                vis_all &= b | dr.gather(mi.Bool, rec.m_pos, r, cand & ~b)
-                mv = _mean(M * g)
-                lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
-                interp += dr.gather(mi.Float, wts[c], pt) * g
-            drop = cand & occ_all & at_below & self.allow_drop
-            tot_p = dr.gather(mi.Float, mi.Float(_mean(total)), pt)
-            agree = hi - lo <= eps * tot_p
-            do_int = cand & at_below & ~occ_all & vis_all & (lo > 0) & agree & \
-                self.allow_interpolation
-            # the pixel's own bound (V_up = 1) within the threshold of its running total:
-            # an interpolated (or dropped) node then errs at most as a lightcut node
-            ok = s.bound(tree, pdata, pt, node) <= eps * tot_p
-            do_int &= ok
-            drop &= ok
-            ev = ~(drop | do_int)
-            fresh = j != e["prep"]
-            saved += mi.UInt32(dr.count((drop | do_int) & act & fresh))
-            est_i = dr.select(do_int, M * interp, 0.0)
-            _add3(total, est_i, pt)
-            scatter_add(size, 1, pt)
-            scatter_add(nodes, 1, pt)
-            counts["interpolated_nodes"] += mi.UInt32(dr.count(do_int))
-            counts["dropped_nodes"] += mi.UInt32(dr.count(drop))
-            counts["below_nodes"] += mi.UInt32(dr.count(below_all))
-            idx = dr.compress(ev)
-            if dr.width(idx) == 0:
-                return None
-            ee = _take(e, idx)
-            reuse = dr.gather(mi.UInt32, tree.rep, ee["node"]) == ee["prep"]
-            ent, traced = s.evaluate(tree, pts, pdata, ee["point"], ee["node"], ee["pmgv"],
-                                     reuse, ee["pvis"])
-            _add3(total, ent.est, ent.point)
-            scatter_add(rays, mi.UInt32(traced), ent.point)
-            scatter_add(reused, 1, ent.point, reuse)
-            counts["evaluated_nodes"] += mi.UInt32(dr.width(idx))
-            ee.update({"mgv": ent.mgv, "est": ent.est, "err": ent.err, "vis": ent.vis})
-            return ee
 
-        def children(kind, par):
-            tree, rec = s.trees[kind], self._records[kind]
-            out = []
-            for side in ("left", "right"):
-                ch = {"point": par["point"], "node": dr.gather(mi.UInt32, getattr(tree, side), par["node"]),
-                      "prep": dr.gather(mi.UInt32, tree.rep, par["node"]),
-                      "pmgv": par["mgv"], "pvis": par["vis"]}
-                for c in range(4):
-                    r, b = par[f"r{c}"], par[f"b{c}"]
-                    cut = dr.gather(mi.Bool, rec.is_cut, r)
-                    ch[f"r{c}"] = dr.select(b | cut, r, dr.gather(mi.UInt32, getattr(rec, side), r))
-                    ch[f"b{c}"] = b | cut
-                out.append(ch)
-            return _concat(out)
+class ReconstructionPolicy(SearchPolicy):
+    """The interior pixels' reconstruction cuts as a policy of the cut search: entries
+    carry their record per corner (``r0..r3``) and whether they are below that corner's
+    cut (``b0..b3``); :meth:`settle` drops or interpolates (steps 2-3 of the module
+    docstring), the search evaluates and refines the rest as lightcut nodes."""
 
-        def refine(evald: dict) -> dict:
-            """Split the over-threshold evaluated entries; returns the next frontier."""
-            nonlocal limited
-            tot = mi.Float(_mean(total))
-            cand = {}
-            n_cand = dr.zeros(mi.UInt32, Pw)
-            for k, e in evald.items():
-                c = (e["err"] > eps * dr.gather(mi.Float, tot, e["point"])) & \
-                    ~dr.gather(mi.Bool, limited, e["point"])
-                cand[k] = c
-                scatter_add(n_cand, 1, e["point"], c)
-            over = (size - refined) + n_cand > max_cut
-            limited = limited | (over & (n_cand > 0))
-            nxt = {}
-            for k, e in evald.items():
-                r = cand[k] & ~dr.gather(mi.Bool, over, e["point"])
-                ridx, kidx = dr.compress(r), dr.compress(~r)
-                if dr.width(kidx):
-                    frozen[k].append(_take(e, kidx))
-                if dr.width(ridx):
-                    par = _take(e, ridx)
-                    _add3(total, -par["est"], par["point"])
-                    scatter_add(refined, 1, par["point"])
-                    nxt[k] = children(k, par)
-            dr.eval(total, refined, limited)
-            return nxt
+    stateful = settles = True
 
-        while True:
-            while front:
-                evald = {}
-                for k, e in front.items():
-                    ee = classify(k, e)
-                    if ee is not None:
-                        evald[k] = ee
-                dr.eval(total, size, nodes, rays)
-                front = {k: v for k, v in refine(evald).items() if v is not None}
-            # the stopping rule against the final totals
-            tot = mi.Float(_mean(total))
-            again = {}
-            for k in list(frozen):
-                e = _concat(frozen[k])
-                frozen[k] = [e] if e is not None else []
-                if e is None:
-                    continue
-                viol = (e["err"] > eps * dr.gather(mi.Float, tot, e["point"])) & \
-                    ~dr.gather(mi.Bool, limited, e["point"])
-                vidx = dr.compress(viol)
-                if dr.width(vidx):
-                    again[k] = _take(e, vidx)
-                    scatter(e["err"], -1.0, vidx)   # refined: marked in place
-                    dr.eval(e["err"])
-            if not again:
-                break
-            front = {k: v for k, v in refine(again).items() if v is not None}
-        bound = dr.zeros(mi.Float64, Pw)
-        for k, parts in frozen.items():
-            if parts:
-                scatter_add(bound, parts[0]["err"], parts[0]["point"],
-                                  parts[0]["err"] >= 0)
-        radiance, bound, size, rays, nodes = unpad(P, total, bound, size - refined, rays, nodes)
-        for k, v in counts.items():
-            st[k] += int(v[0])
-        st["shadow_rays_saved"] += int(saved[0])
-        # CutSearch sums its ray counters per search; add this traversal's
-        s._counters["shadow_rays"] += int(dr.sum(rays)[0])
-        s._counters["shadow_rays_reused"] += int(dr.sum(reused)[0])
-        n_limited = int(dr.count(limited)[0])
-        st["limited_points"] += n_limited
-        s._counters["limited_points"] += n_limited
-        return CutResult(radiance, bound, size, rays, nodes)
+    def __init__(self, search: CutSearch, records: dict, weights: np.ndarray,
+                 corners: np.ndarray, allow_drop: bool = True, allow_interpolation: bool = True):
+        """``weights``, ``corners``: (P, 4) bilinear weights and corner ids per pixel."""
+        self.search, self.records = search, records
+        self.wts = [from_numpy(mi.Float, weights[:, c]) for c in range(4)]
+        self.cids = [u32(corners[:, c]) for c in range(4)]
+        self.allow_drop, self.allow_interpolation = allow_drop, allow_interpolation
+        self.eps = dr.opaque(mi.Float, search.error_threshold)
+        #: nodes interpolated / dropped / strictly below every corner's cut; rays saved
+        self.counts = {"interpolated_nodes": mi.UInt32(0), "dropped_nodes": mi.UInt32(0),
+                       "below_nodes": mi.UInt32(0), "shadow_rays_saved": mi.UInt32(0)}
+
+    def start_state(self, kind, point, node):
+        rec = self.records[kind]
+        out = {f"r{c}": dr.gather(mi.UInt32, rec.root, dr.gather(mi.UInt32, self.cids[c], point))
+               for c in range(4)}
+        out.update({f"b{c}": dr.zeros(mi.Bool, dr.width(point)) for c in range(4)})
+        return out
+
+    def child_state(self, kind, state, node, left):
+        rec = self.records[kind]
+        out = {}
+        for c in range(4):
+            r, b = state[f"r{c}"], state[f"b{c}"]
+            cut = dr.gather(mi.Bool, rec.is_cut, r)
+            down = dr.select(left, dr.gather(mi.UInt32, rec.left, r),
+                             dr.gather(mi.UInt32, rec.right, r))
+            out[f"r{c}"] = dr.select(b | cut, r, down)
+            out[f"b{c}"] = b | cut
+        return out
+
+    def settle(self, kind, pts, pdata, point, node, state, total):
+        s, rec, eps = self.search, self.records[kind], self.eps
+        tree = s.trees[kind]
+        I = dr.gather(mi.Color3f, tree.intensity, node)
+        j = dr.gather(mi.UInt32, tree.rep, node)
+        below_all = state["b0"] & state["b1"] & state["b2"] & state["b3"]
+        cand = ~below_all
+        M, act = _material_term(pts, point, tree.lights, j, cand)
+        occ_all, vis_all, at_below = mi.Bool(True), mi.Bool(True), mi.Bool(True)
+        lo, hi = mi.Float(dr.inf), mi.Float(-dr.inf)
+        interp = dr.zeros(mi.Color3f, dr.width(point))
+        for c in range(4):
+            r, b = state[f"r{c}"], state[f"b{c}"]
+            nv = dr.gather(mi.UInt32, rec.nvis, r)
+            at_below &= b | dr.gather(mi.Bool, rec.is_cut, r)
+            occ_all &= nv == 0
+            vis_all &= nv == dr.gather(mi.UInt32, rec.ncut, r)
+            # the corner's illumination G V I of the cluster: at/above its cut, its cut's
+            # estimate of the cluster divided by its own M toward j_n; below its cut node
+            # m, m's G V times I_n
+            g = dr.select(b, dr.gather(mi.Float, rec.gv, r) * I,
+                          dr.gather(mi.Color3f, rec.g_at, r, cand & ~b))
+            vis_all &= b | dr.gather(mi.Bool, rec.m_pos, r, cand & ~b)
+            mv = _mean(M * g)
+            lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
+            interp += dr.gather(mi.Float, self.wts[c], point) * g
+        drop = cand & occ_all & at_below & self.allow_drop
+        tot_p = dr.gather(mi.Float, total, point)
+        agree = hi - lo <= eps * tot_p
+        do_int = cand & at_below & ~occ_all & vis_all & (lo > 0) & agree & \
+            self.allow_interpolation
+        # the pixel's own bound (V_up = 1) within the threshold of its running total: an
+        # interpolated (or dropped) node then errs at most as a lightcut node
+        ok = s.bound(tree, pdata, point, node) <= eps * tot_p
+        do_int &= ok
+        drop &= ok
+        # rays saved: settled nodes whose representative has M G > 0 and is not the
+        # parent's (whose visibility a child reuses)
+        parent = dr.gather(mi.UInt32, tree.parent, node)
+        fresh = (node == tree.root) | (j != dr.gather(mi.UInt32, tree.rep, parent))
+        cnt = self.counts
+        cnt["shadow_rays_saved"] += mi.UInt32(dr.count((drop | do_int) & act & fresh))
+        cnt["interpolated_nodes"] += mi.UInt32(dr.count(do_int))
+        cnt["dropped_nodes"] += mi.UInt32(dr.count(drop))
+        cnt["below_nodes"] += mi.UInt32(dr.count(below_all))
+        return drop | do_int, dr.select(do_int, M * interp, 0.0)

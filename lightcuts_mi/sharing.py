@@ -104,4 +104,4 @@ class CutSharingCoherence(_ImageCoherence):
             st["shared_cut_nodes"] += int(c[~none].sum())
             st["nodes_saved"] += int(np.maximum(c[~none] - 1, 0).sum())
             st["roots_points"] += int(none.sum())
-        return s.search(pts, start=start)
+        return self.run(pts, start=start)

@@ -111,7 +111,6 @@ class StochasticEstimator:
         self.search = search
         self.scene = scene
         self.standins = standins or {}
-        self.rays = 0
 
     def estimate(self, pts: ShadingPoints, cuts: dict, key: int) -> tuple:
         """``cuts``: kind -> (point, node) entries (each point's cut). Returns the radiance
@@ -150,7 +149,6 @@ class StochasticEstimator:
                 _add3(total, L, pt)
                 scatter_add(rays, mi.UInt32(active), pt)
                 dr.eval(total, rays)
-        self.rays += int(dr.sum(rays)[0])
         return mi.Color3f(total), rays, size
 
     def _emitter_sample(self, pts: ShadingPoints, lights: PointLights, pt, light, p_light,

@@ -64,9 +64,10 @@ def test_reconstruction_matches_brute_force(renders, name):
 
 
 def test_reconstruction_without_interpolation_or_drops_is_a_lightcut():
-    """With both shortcuts off the traversal is the plain lightcut (same stopping rule)."""
+    """With both shortcuts off the traversal is the plain lightcut: one engine, so the same
+    cuts, nodes, rays and image as ``none``."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(32, 32))
-    none, _ = _render(scene, "none")
+    none, i_none = _render(scene, "none")
     old = ReconstructionCoherence.allow_drop, ReconstructionCoherence.allow_interpolation
     try:
         ReconstructionCoherence.allow_drop = ReconstructionCoherence.allow_interpolation = False
@@ -75,9 +76,9 @@ def test_reconstruction_without_interpolation_or_drops_is_a_lightcut():
         ReconstructionCoherence.allow_drop, ReconstructionCoherence.allow_interpolation = old
     st = integ.stats["reconstruction"]
     assert st["interpolated_nodes"] == 0 and st["dropped_nodes"] == 0
-    lit = none.mean(2) > 1e-3 * none.mean()
-    d = np.abs(rec.mean(2) - none.mean(2))[lit] / none.mean(2)[lit]
-    assert np.median(d) < 1e-4 and d.mean() < 2e-3, (np.median(d), d.mean())
+    assert np.array_equal(rec, none), np.abs(rec - none).max()
+    for k in ("nodes_evaluated", "shadow_rays", "avg_cut_size"):
+        assert integ.stats[k] == i_none.stats[k], k
 
 
 def test_fewer_rays_than_none_on_coherent_pixels():

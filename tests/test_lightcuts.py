@@ -148,7 +148,7 @@ def test_total_error_bound_holds_per_point_and_per_pixel(name):
     pts = cam.points[0]
     res = integ.search.search(pts)
     bound, total = np.array(res.bound), np.array(res.radiance_mean())
-    assert integ.search.counters["limited_points"] == 0
+    assert res.counters["limited_points"] == 0
     assert np.all(bound <= 0.02 * total * (1 + 1e-4) + 1e-12)
     ref = mi.load_dict({"type": "lightcuts", "error_threshold": 0.0, "max_cut_size": 100000,
                         **{k: v for k, v in params.items() if k != "max_cut_size"}})

@@ -126,7 +126,7 @@ def test_tiny_delta_depth_batches(mode, n_points):
         rv = ref.vpls(scene)
         ref.begin_render(16, 16, 1)
         ref.begin_shading(scene, rv, CameraPass([shaded], None, 16, 16, 1))
-        exact = np.array(ref.shade_points(scene, rv, shaded)).reshape(3, -1).T
+        exact = np.array(ref.shade_points(scene, rv, ref.prepare_points(shaded))).reshape(3, -1).T
         rel = np.abs(got.mean(1) - exact.mean(1)) / exact.mean(1)
         assert np.isfinite(got).all() and rel.max() < 0.05
 
@@ -187,3 +187,22 @@ def test_one_light_of_each_kind(mode):
         assert np.isfinite(img).all() and abs(img.mean() / bf.mean() - 1) < 0.02
     else:                          # leaves are exact
         np.testing.assert_allclose(img, bf, rtol=1e-4, atol=1e-6)
+
+
+def test_the_batching_contract_is_checked():
+    """A strategy shades consecutive slices of what its order() returned, exactly once."""
+    from lightcuts_mi.shading import CameraPass
+
+    scene, pts = _points(res=(16, 16))
+    integ = mi.load_dict({"type": "lightcuts", "coherence": "spatial", "area_vpls": 64})
+    vpls = integ.vpls(scene)
+    integ.begin_render(16, 16, 1)
+    integ.begin_shading(scene, vpls, CameraPass([pts], None, 16, 16, 1))
+    with pytest.raises(RuntimeError, match="only 0 of the last order"):
+        integ.shade_points(scene, vpls, pts)          # no order() first
+    ordered = integ.prepare_points(pts)
+    integ.shade_points(scene, vpls, ordered.slice(0, 10))
+    with pytest.raises(RuntimeError, match="were not shaded"):
+        integ.prepare_points(pts)                     # the rest not shaded yet
+    with pytest.raises(RuntimeError, match="only"):
+        integ.shade_points(scene, vpls, ordered)      # more than is left

@@ -59,8 +59,8 @@ def test_members_use_their_representatives_cut():
 
 
 def test_clustered_points_get_the_common_cut_entries():
-    from lightcuts_mi.coherence import SpatialCoherence, SpatialOptions
-    from lightcuts_mi.shading import CameraPass, camera_pass
+    from lightcuts_mi.coherence import SpatialCoherence
+    from lightcuts_mi.shading import camera_pass
 
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(24, 24))
     integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",

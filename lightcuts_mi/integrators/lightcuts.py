@@ -34,13 +34,14 @@ import numpy as np
 from ..bounds import build_material_table
 from ..coherence import MODES as COHERENCE_MODES
 from ..coherence import SpatialCoherence, SpatialOptions
-from ..cutsearch import CutResult, CutSearch, DeviceTree
+from ..cutsearch import CutSearch, DeviceTree, fold, new_counters
 from ..image_blocks import ImageCoherenceOptions
 from ..reconstruction import ReconstructionCoherence
 from ..sharing import CutSharingCoherence
 from ..lighttree import build_light_tree, widen_leaves
 from ..shading import ShadingPoints
 from ..stochastic import StochasticEstimator, emitter_boxes, emitter_lights
+from ..strategy import CoherenceStrategy
 from ..vpls import VPLSet
 from ..props import Param, Schema
 from ..vpls import VPL_PARAMS
@@ -194,28 +195,25 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
                                 self.cut_size if stochastic else self.max_cut_size,
                                 self.error_bound, visibility=not stochastic)
-        self.sampler = StochasticEstimator(self.search, scene, self.standins) \
-            if stochastic else None
-        self._key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) \
-            & 0xFFFFFFFF
-        self.strategy = None
-        if self.sampler is not None and self.coherence == "sharing":
+        sampler = StochasticEstimator(self.search, scene, self.standins) if stochastic else None
+        key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) & 0xFFFFFFFF
+        batch = self.points_per_batch(vpls)
+        if sampler is not None and self.coherence == "sharing":
             # image blocks of block_size pixels share their centre point's cut
-            self.strategy = SpatialCoherence(self.search, scene, self.spatial, 0,
-                                             self.points_per_batch(vpls), self.sampler,
-                                             image_blocks=(cam.width, self.image.block_size))
-            self.strategy.key = self._key
+            self.strategy = SpatialCoherence(self.search, scene, self.spatial, 0, batch, sampler,
+                                             image_blocks=(cam.width, self.image.block_size),
+                                             key=key)
         elif self.coherence == "spatial":
             covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])) \
                 if cam.points else np.zeros(0)
             self.strategy = SpatialCoherence(self.search, scene, self.spatial, covered.size,
-                                             self.points_per_batch(vpls), self.sampler)
-            self.strategy.key = self._key
+                                             batch, sampler, key=key)
         elif self.coherence in ("reconstruction", "sharing"):
             cls = ReconstructionCoherence if self.coherence == "reconstruction" \
                 else CutSharingCoherence
-            self.strategy = cls(self.search, scene, self.image, cam.width, cam.height,
-                                self.points_per_batch(vpls))
+            self.strategy = cls(self.search, scene, self.image, cam.width, cam.height, batch)
+        else:
+            self.strategy = CoherenceStrategy(self.search, sampler, key)
 
     def begin_render(self, width: int, height: int, spp: int) -> None:
         self._cut_sum = 0
@@ -224,29 +222,18 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self._aov = {k: dr.zeros(mi.Float, width * height) for k in self.AOVS} \
             if self.keep_aovs else None
         self._shape = (height, width, spp)
-        self._counters = {}       # the passes' search counters, summed
+        self._counters = new_counters()   # the passes' search counters, summed
         self._strategy_stats = {}
-        self._sampler_rays = 0
 
     def end_pass(self) -> None:
-        _fold(self._counters, self.search.counters)
-        if self.strategy is not None:
-            _fold(self._strategy_stats, self.strategy.stats)
-        self._sampler_rays += self.sampler.rays if self.sampler is not None else 0
+        fold(self._counters, self.strategy.counters)
+        fold(self._strategy_stats, self.strategy.stats, settings=("grid_k",))
 
     def prepare_points(self, pts: ShadingPoints) -> ShadingPoints:
-        return self.strategy.order(pts) if self.strategy is not None else pts
+        return self.strategy.order(pts)
 
     def shade_points(self, scene, vpls: VPLSet, pts: ShadingPoints) -> "mi.Color3f":
-        if self.strategy is not None:
-            res = self.strategy.shade(pts)
-        elif self.sampler is not None:
-            res = self.search.search(pts, keep_cuts=True)
-            cuts = {k: (e.point, e.node) for k, e in res.cuts.items()}
-            radiance, rays, size = self.sampler.estimate(pts, cuts, self._key)
-            res = CutResult(radiance, res.bound, size, rays, res.nodes)
-        else:
-            res = self.search.search(pts)
+        res = self.strategy.shade(pts)
         self._record(pts, res)
         return res.radiance
 
@@ -277,7 +264,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "avg_cut_size": self._cut_sum / max(self._points, 1),
             "max_cut_size_seen": self._cut_max,
             "nodes_evaluated": c["nodes_evaluated"],
-            "shadow_rays": c["shadow_rays"] + self._sampler_rays,
+            "shadow_rays": c["shadow_rays"],
             "shadow_rays_reused": c["shadow_rays_reused"],
             "estimator": self.estimator,
             "wavefront_steps": c["steps"],
@@ -286,13 +273,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "unbounded_points": c["unbounded_points"],
             "exact_points": c["exact_points"],
         })
-        if isinstance(self.strategy, SpatialCoherence):
-            st = dict(self._strategy_stats)
-            st["points_per_cluster"] = st["clustered_points"] / max(st["clusters"], 1)
-            self.stats[self.coherence] = st   # (spatial; stochastic sharing: image blocks)
-        elif self.strategy is not None:
-            self.stats[self.coherence] = dict(self._strategy_stats)
-        stochastic = self.sampler is not None   # (its cuts are capped by design, unbiased)
+        if self._strategy_stats:   # (none has no statistics of its own)
+            self.stats[self.coherence] = self.strategy.summary(dict(self._strategy_stats))
+        stochastic = self.estimator == "stochastic"   # (its cuts are capped by design)
         if c["unbounded_points"] and not stochastic:
             import warnings
 
@@ -318,21 +301,6 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.stats["nodes_per_pixel"] = c["nodes_evaluated"] / px
         if self._aov is not None:
             self.aov_images = {k: np.array(v).reshape(h, w) / spp for k, v in self._aov.items()}
-
-
-def _fold(total: dict, part: dict) -> None:
-    """Add the numbers of ``part`` into ``total`` (nested dicts too; other values: the
-    last pass's)."""
-    for k, v in part.items():
-        if k in ("grid_k",):          # settings, not counters
-            total[k] = v
-        elif isinstance(v, dict):
-            _fold(total.setdefault(k, {}), v)
-        elif isinstance(v, (int, float)) and not isinstance(v, bool) and \
-                isinstance(total.get(k, 0), (int, float)):
-            total[k] = total.get(k, 0) + v
-        else:
-            total[k] = v
 
 
 mi.register_integrator("lightcuts", lambda props: LightcutsIntegrator(props))

@@ -1,0 +1,92 @@
+"""The coherence-strategy protocol: how the cut searches of a pass's shading points share
+work (``coherence``), driven by the integrator over the one cut engine
+(:class:`~lightcuts_mi.cutsearch.CutSearch`).
+
+The batching contract: for each point list of a camera pass the integrator calls
+:meth:`CoherenceStrategy.order` once, then :meth:`CoherenceStrategy.shade` with
+consecutive slices of the points it returned, in order, covering them exactly once,
+before the next :meth:`~CoherenceStrategy.order`. A strategy may search ahead in
+``order`` (representatives, image-block corners) and hand those results out in ``shade``;
+the protocol checks the contract and raises on a violation.
+
+Every search a strategy runs goes through :meth:`CoherenceStrategy.cuts` or
+:meth:`CoherenceStrategy.run`, which add the search's counters (they travel with its
+:class:`~lightcuts_mi.cutsearch.CutResult`) into :attr:`CoherenceStrategy.counters`; a
+strategy's own statistics are in :attr:`CoherenceStrategy.stats`. The estimator is a
+policy too: ``None`` is the bounded lightcut estimate (the representatives'), a
+:class:`~lightcuts_mi.stochastic.StochasticEstimator` draws a light below each node of a
+cut.
+"""
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from .cutsearch import CutResult, CutSearch, fold, new_counters
+from .shading import ShadingPoints
+
+
+class CoherenceStrategy:
+    """``coherence="none"``: every point searches its cut from the tree roots (original
+    lightcuts); the base of the other strategies (see the module docstring)."""
+
+    def __init__(self, search: CutSearch, estimator=None, key: int = 0):
+        self.search = search
+        self.estimator = estimator   #: None: bounded; else a StochasticEstimator
+        self.key = key               #: the estimator's random key of the pass
+        self.counters = new_counters()   #: of every search this strategy ran
+        self.stats = {}                  #: the strategy's own statistics
+        self._pending = 0                #: points of the last order() not yet shaded
+
+    # ------------------------------------------------------------- protocol
+    def order(self, pts: ShadingPoints) -> ShadingPoints:
+        """The points of one point list in the order :meth:`shade` will receive them."""
+        if self._pending:
+            raise RuntimeError(f"{type(self).__name__}.order(): {self._pending} points of the "
+                               "last order() were not shaded")
+        self._pending = pts.count
+        return self._order(pts)
+
+    def shade(self, pts: ShadingPoints) -> CutResult:
+        """Results for the next consecutive slice of the ordered points."""
+        if pts.count > self._pending:
+            raise RuntimeError(f"{type(self).__name__}.shade(): {pts.count} points, but only "
+                               f"{self._pending} of the last order() are left")
+        self._pending -= pts.count
+        return self._shade(pts)
+
+    @staticmethod
+    def summary(stats: dict) -> dict:
+        """The strategy's statistics summed over passes, with derived numbers."""
+        return stats
+
+    # ------------------------------------------------------------- searches
+    def run(self, pts: ShadingPoints, **kw) -> CutResult:
+        """``CutSearch.search`` whose counters count as this strategy's."""
+        res = self.search.search(pts, **kw)
+        fold(self.counters, res.counters)
+        return res
+
+    def cuts(self, pts: ShadingPoints, start: dict | None = None) -> CutResult:
+        """The points' cuts searched from ``start`` (default the roots), estimated by the
+        strategy's estimator."""
+        if self.estimator is None:
+            return self.run(pts, start=start)
+        res = self.run(pts, start=start, keep_cuts=True)
+        return self.estimate(pts, {k: (e.point, e.node) for k, e in res.cuts.items()}, res)
+
+    def estimate(self, pts: ShadingPoints, cuts: dict, res: CutResult | None = None) -> CutResult:
+        """The stochastic estimate of the points from their cuts (kind -> (point, node));
+        ``res``: the search that found them (its bound and nodes)."""
+        radiance, rays, size = self.estimator.estimate(pts, cuts, self.key)
+        self.counters["shadow_rays"] += int(dr.sum(rays)[0]) if pts.count else 0
+        z = lambda T: dr.zeros(T, pts.count)  # noqa: E731
+        return CutResult(radiance, res.bound if res else z(mi.Float), size, rays,
+                         res.nodes if res else z(mi.UInt32))
+
+    # ------------------------------------------------------------- the mode
+    def _order(self, pts: ShadingPoints) -> ShadingPoints:
+        return pts
+
+    def _shade(self, pts: ShadingPoints) -> CutResult:
+        return self.cuts(pts)
