@@ -292,6 +292,7 @@ class CutSearch:
                 g = lambda v: None if v is None else dr.gather(type(v), v, idx)  # noqa: E731
                 e, t = self.evaluate(tree, pts, pdata, g(point), g(node), g(mgv_in), g(reuse),
                                      g(vis_in), policy)
+                dr.eval(*e.arrays(), t)
                 parts.append(e)
                 traced.append(t)
             return _concat_many(parts), concat(traced)
@@ -314,9 +315,8 @@ class CutSearch:
             vis = dr.select(reuse, vis_in, vis)
         I = dr.gather(mi.Color3f, tree.intensity, node)
         err = self.bound(tree, pdata, point, node, policy)
-        e = Entries(mi.UInt32(point), mi.UInt32(node), mgv, mgv * I, err, vis)
-        dr.eval(e.point, e.node, e.mgv, e.est, e.err, e.vis, traced)
-        return e, traced
+        # (not evaluated here: the caller's accumulators join the same kernel)
+        return Entries(mi.UInt32(point), mi.UInt32(node), mgv, mgv * I, err, vis), traced
 
     def start_entries(self, n_points: int) -> dict:
         """The roots of every tree for every point."""
@@ -388,11 +388,20 @@ class CutSearch:
         fresh = {k: [] for k in start}    # parts frozen in the current round
         checked = dr.full(mi.Float, dr.inf, Pw)  # totals at the last check
 
-        def enter(kind, point, node, state, mgv_in=None, reuse=None, vis_in=None):
+        def enter(kind, point, node, state, mgv_in=None, reuse=None, vis_in=None,
+                  debit=None, left=None):
             """New cut nodes: settled by the policy or evaluated; the evaluated ones, as
-            Entries (None if none)."""
-            scatter_add(nodes, 1, point)
+            Entries (None if none). Children: ``debit`` is their parent's estimate on the
+            ``left`` lanes (0 on the others), which leaves the point's total, and the
+            cut grows by one per left lane; the accumulators are updated in the kernel
+            that evaluates the children."""
+            one = mi.UInt32(1)
             if settles:
+                scatter_add(nodes, one, point)
+                if debit is not None:   # (settle reads the totals without the parent)
+                    _add3(total, -debit, point)
+                    scatter_add(size, one, point, left)
+                    debit = None
                 final, est = policy.settle(kind, pts, pdata, point, node, state,
                                            mi.Float(_mean(total)))
                 _add3(total, est, point)
@@ -407,10 +416,15 @@ class CutSearch:
                                       vis_in, policy)
             e.state = state
             counters["nodes_evaluated"] += e.count
-            _add3(total, e.est, e.point)
+            if not settles:
+                scatter_add(nodes, one, e.point)
+            _add3(total, e.est if debit is None else e.est - debit, e.point)
+            if debit is not None:
+                scatter_add(size, one, e.point, left)
             scatter_add(rays, traced, e.point)
             if reuse is not None:
-                scatter_add(reused, 1, e.point, reuse)
+                scatter_add(reused, one, e.point, reuse)
+            dr.eval(*e.arrays(), total, size, nodes, rays, reused)
             return e
 
         front = {}
@@ -464,8 +478,6 @@ class CutSearch:
                         fresh[k].append(e.take(kidx))
                     tree = self.trees[k]
                     par = e.take(ridx)
-                    _add3(total, -par.est, par.point)
-                    scatter_add(size, 1, par.point)
                     # children: lane i < n is the left child of parent i, lane n + i the right
                     # (gathers fused into the evaluation kernel, no copies)
                     n = dr.width(ridx)
@@ -485,9 +497,10 @@ class CutSearch:
                         state = policy.child_state(
                             k, {f: dr.gather(type(v), v, pi) for f, v in par.state.items()},
                             pnode, left)
+                    debit = dr.select(left, dr.gather(mi.Color3f, par.est, pi), 0.0)
                     new = enter(k, dr.gather(mi.UInt32, par.point, pi), child, state,
                                 dr.gather(mi.Color3f, par.mgv, pi), reuse,
-                                dr.gather(mi.Bool, par.vis, pi))
+                                dr.gather(mi.Bool, par.vis, pi), debit, left)
                     if new is not None:
                         nxt[k] = new
                 dr.eval(total, size, limited, nodes, rays, reused)
