@@ -53,14 +53,9 @@
     entry, eight corner distances per bound), and coarser common cuts mean more refinement
     below them; with either on, a representative's search no longer gives its own final
     result, so representatives are searched twice. They lower the over-cut nodes, as the
-    sketch says, but not the time: ``benchmarks/bench_adjustments.py`` on the Room (35,040
-    VPLs; median of 3, CPU seconds), 320x240: ``none`` 5.58, neither 4.72, visibility 4.77,
-    geometry 5.16, both 5.40 (over-cut nodes 1.28M, 0.75M, 0.65M, 0.32M; nodes 18.7M,
-    19.7M, 22.7M, 22.8M); 160x120: 1.70, 1.45, 1.76, 1.90, 1.92 (there the visibility
-    adjustment raises the over-cut *events*, 92.1% -> 94.3% of the clustered points, while
-    lowering the over-cut nodes, 461K -> 321K). Both are therefore off by default; the
-    accuracy against the brute-force sum is that of ``none`` without them (Room 160x120:
-    mean relative error 1.87% vs 1.89%) and slightly worse with both (2.09%).
+    sketch says, but not the time (``benchmarks/bench_adjustments.py``; the README's
+    results hold the figures): both are therefore off by default, and without them the
+    accuracy against the brute-force sum is that of ``none``.
 """
 from __future__ import annotations
 
