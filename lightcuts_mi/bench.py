@@ -170,10 +170,10 @@ def light_scene_paths(scenes_dir: str = SCENES_DIR) -> dict[str, str]:
 
 
 def ensure_scene(path: str) -> None:
-    """Generate the meshes a scene needs (:func:`lightcuts_mi.scenegen.ensure_for`)."""
-    from . import scenegen
+    """Generate the meshes a scene needs (:func:`lightcuts_scenes.ensure_for`)."""
+    from lightcuts_scenes import ensure_for   # the scene generator: not the renderer's
 
-    scenegen.ensure_for(path)
+    ensure_for(path)
 
 
 def sweep_vpl_params(scene_path: str, overrides: dict | None = None,
@@ -287,7 +287,7 @@ def _baseline_first(modes: Iterable[str]) -> tuple[str, ...]:
 def plan(cfg: BenchConfig, sweeps: Iterable[str] = ("resolution",),
          log: Callable[[str], None] | None = None) -> list[Job]:
     """The jobs of the sweeps (``resolution``, ``lights``); generates meshes the scenes need
-    (scenegen) and skips missing light scenes with a message to ``log``."""
+    (:func:`ensure_scene`) and skips missing light scenes with a message to ``log``."""
     log = log or (lambda msg: print(msg, file=sys.stderr))
     jobs = []
     for sweep in sweeps:
@@ -305,7 +305,7 @@ def plan(cfg: BenchConfig, sweeps: Iterable[str] = ("resolution",),
             if missing:
                 log("light-complexity sweep: skipping " + ", ".join(
                     os.path.relpath(p) for p in missing) + " (not found; written by "
-                    "lightcuts_mi.scenegen: python scenes/make_scenes.py --xml)")
+                    "lightcuts_scenes: python scenes/make_scenes.py --xml)")
             for shape, p in paths.items():
                 if p in missing:
                     continue

@@ -12,7 +12,7 @@ The result is cached as ``<stem>-d<max_depth>-s<spp>-<key>.exr`` plus a JSON sid
 of the scene XML and of every XML it includes, res, spp, spp_per_pass, max_depth, params,
 seed, the Mitsuba version and the variant. A cached image is reused only if its sidecar's
 settings equal the requested ones. Changes to meshes/textures referenced by the XML are not
-detected (pass ``force=True``), except for the generated meshes of :mod:`lightcuts_mi.scenegen`,
+detected (pass ``force=True``), except for the generated meshes of :mod:`lightcuts_scenes`,
 whose stamp file (``generated/<stem>.json``, holding their hashes) is hashed too. The sidecar is written after the EXR, both atomically, so a
 sidecar always describes a complete image.
 """
@@ -93,7 +93,7 @@ def reference_settings(scene_path: str, *, max_depth: int = 2, spp: int = 256,
 
     path = os.path.abspath(os.fspath(scene_path))
     files = scene_files(path, params)
-    # generated meshes (lightcuts_mi.scenegen) are identified by their stamp file, which
+    # generated meshes (lightcuts_scenes) are identified by their stamp file, which
     # holds the meshes' hashes
     stamps = [os.path.join(os.path.dirname(f), "generated",
                            os.path.splitext(os.path.basename(f))[0] + ".json") for f in files]

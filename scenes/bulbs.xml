@@ -9,11 +9,11 @@
      with its own area emitter, as users write them, listed in
      generated/bulbs_lights.xml (an include fragment). bulbs_mesh.xml is the same scene
      with all bulbs in one mesh emitter. 68,380 triangles in generated/bulbs_*.ply. The
-     meshes are written by lightcuts_mi.scenegen (scenegen.ensure_for(this file) or
+     meshes are written by lightcuts_scenes (lightcuts_scenes.ensure_for(this file) or
      `python scenes/make_scenes.py bulbs`: not committed). Total emitted power 5097.54,
      3558.79, 2295.97 RGB (pi * L * area over the bulbs). Intended VPLs: area_vpls=8
      (VPLs per area emitter: 2,194 x 8 = 17,552 direct). Written by
-     lightcuts_mi.scenegen.bulbs_xml (scenes/make_scenes.py, option xml). -->
+     lightcuts_scenes.bulbs.bulbs_xml (scenes/make_scenes.py, option xml). -->
 <scene version="3.0.0">
     <default name="res_x" value="320"/>
     <default name="res_y" value="240"/>

@@ -10,11 +10,11 @@
      area) with one area emitter of the bulbs' mean radiance: the same total power, one
      colour. 243,900 triangles (175,520 of them bulbs) in generated/bulbs_mesh_*.ply
      (the street's files: the bytes of bulbs.xml's). The meshes are written by
-     lightcuts_mi.scenegen (scenegen.ensure_for(this file) or `python
+     lightcuts_scenes (lightcuts_scenes.ensure_for(this file) or `python
      scenes/make_scenes.py bulbs_mesh`: not committed). Total emitted power 5097.54,
      3558.79, 2295.97 RGB (pi * L * area over the bulbs). Intended VPLs:
      area_vpls=17,552 (all on the one emitter: as many as bulbs.xml's 2,194 x 8).
-     Written by lightcuts_mi.scenegen.bulbs_xml (scenes/make_scenes.py, option xml). -->
+     Written by lightcuts_scenes.bulbs.bulbs_xml (scenes/make_scenes.py, option xml). -->
 <scene version="3.0.0">
     <default name="res_x" value="320"/>
     <default name="res_y" value="240"/>

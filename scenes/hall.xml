@@ -6,8 +6,8 @@
      steps up to a platform and an open doorway at the far end, and an open strip in the nave
      roof, through which the environment map (default assets/sky_64x32.exr: a sky with a sun;
      -D envmap=PATH for another, e.g. ../../shared/scenes/hdri/venice_sunset_1k.hdr) shines in.
-     3,019,020 triangles in generated/hall_*.ply, written by lightcuts_mi.scenegen (call
-     scenegen.ensure(["hall"]) or `python scenes/make_scenes.py hall` before loading: the
+     3,019,020 triangles in generated/hall_*.ply, written by lightcuts_scenes (call
+     lightcuts_scenes.ensure(["hall"]) or `python scenes/make_scenes.py hall` before loading: the
      meshes are not committed). Sixteen sphere lamps hang in the aisles.
      Intended VPLs: area_vpls=1024 (16 x 1024 = 16,384 direct) + env_vpls=4096 +
      indirect_vpls=600000 light paths (indirect_depth=1; ~17% of the paths leave the scene
@@ -63,7 +63,7 @@
     <shape type="ply"><string name="filename" value="generated/hall_floor.ply"/><ref id="floor"/></shape>
     <shape type="ply"><string name="filename" value="generated/hall_metal.ply"/><ref id="metal"/></shape>
 
-    <!-- sixteen sphere lamps in the aisles (scenegen.HALL_LAMPS; radius HALL_LAMP_RADIUS) -->
+    <!-- sixteen sphere lamps in the aisles (lightcuts_scenes.hall.HALL_LAMPS; radius HALL_LAMP_RADIUS) -->
     <shape type="sphere"><point name="center" x="-7.5" y="6.4" z="-14"/><float name="radius" value="0.25"/><ref id="lamp"/><emitter type="area"><rgb name="radiance" value="40, 34, 26"/></emitter></shape>
     <shape type="sphere"><point name="center" x="-7.5" y="6.4" z="-10"/><float name="radius" value="0.25"/><ref id="lamp"/><emitter type="area"><rgb name="radiance" value="40, 34, 26"/></emitter></shape>
     <shape type="sphere"><point name="center" x="-7.5" y="6.4" z="-6"/><float name="radius" value="0.25"/><ref id="lamp"/><emitter type="area"><rgb name="radiance" value="40, 34, 26"/></emitter></shape>

@@ -7,7 +7,7 @@
      radiance 17.5905, 14.9519, 11.4338 over an area of 0.180956 m^2.
      Meant for area_vpls=256 (each lamp discretised into 256 point lights: 4096
      direct VPLs), optionally indirect VPLs.
-     Written by `python scenes/make_scenes.py --xml` (lightcuts_mi.scenegen.lights_xml). -->
+     Written by `python scenes/make_scenes.py --xml` (lightcuts_scenes.lights.lights_xml). -->
 <scene version="3.0.0">
     <default name="res_x" value="320"/>
     <default name="res_y" value="240"/>

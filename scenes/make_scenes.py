@@ -1,6 +1,6 @@
-"""Write the generated benchmark meshes into scenes/generated/ (see lightcuts_mi/scenegen.py)."""
+"""Write the generated benchmark meshes into scenes/generated/ (see lightcuts_scenes)."""
 import sys
 
-from lightcuts_mi.scenegen import main
+from lightcuts_scenes import main
 
 sys.exit(main())

@@ -3,7 +3,7 @@
      a dining table with eight turned-leg chairs, a sofa and an armchair with cushions, a
      round coffee table, three bookshelves holding ~450 books, a sideboard, vases and bowls
      (roughplastic), a potted plant with ~260 leaves, stacked boxes. 524,168 triangles in
-     generated/room_*.ply, written by lightcuts_mi.scenegen (call scenegen.ensure(["room"])
+     generated/room_*.ply, written by lightcuts_scenes (call lightcuts_scenes.ensure(["room"])
      or `python scenes/make_scenes.py room` before loading: the meshes are not committed).
      Lit by three rectangular ceiling area lights only.
      Intended VPLs: area_vpls=1024 (3 x 1024 = 3,072 direct) + indirect_vpls=32000 light
@@ -67,7 +67,7 @@
     <shape type="ply"><string name="filename" value="generated/room_glossy.ply"/><ref id="glossy"/></shape>
     <shape type="ply"><string name="filename" value="generated/room_leaves.ply"/><ref id="leaves"/></shape>
 
-    <!-- ceiling lights (centres and half sizes as scenegen.ROOM_LIGHTS, 3 cm below the
+    <!-- ceiling lights (centres and half sizes as lightcuts_scenes.room.ROOM_LIGHTS, 3 cm below the
          ceiling, inside their housings), facing down -->
     <shape type="rectangle">
         <transform name="to_world"><scale x="0.6" y="0.25"/><rotate x="1" angle="90"/><translate x="1.3" y="2.97" z="-1.5"/></transform>

@@ -1,6 +1,6 @@
 """The many-emitter night street (scenes/bulbs.xml: every bulb its own sphere emitter, in
 the generated fragment generated/bulbs_lights.xml; scenes/bulbs_mesh.xml: all bulbs in one
-mesh emitter), written by lightcuts_mi.scenegen: deterministic, what the XML files reference,
+mesh emitter), written by lightcuts_scenes.bulbs: deterministic, what the XML files reference,
 the emitter counts, the same power in both variants, and renders with path and lightcuts."""
 import re
 from pathlib import Path
@@ -9,12 +9,13 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from lightcuts_mi import scenegen
+import lightcuts_scenes
+from lightcuts_scenes import bulbs
 from lightcuts_mi.scene_io import load_scene
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 NAMES = ("bulbs", "bulbs_mesh")
-N_BULBS = len(scenegen.street_bulbs()["center"])
+N_BULBS = len(bulbs.street_bulbs()["center"])
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +24,7 @@ def loaded():
     out = {}
     for name in NAMES:
         path = SCENES / f"{name}.xml"
-        scenegen.ensure_for(path)
+        lightcuts_scenes.ensure_for(path)
         out[name] = load_scene(str(path), res=(16, 12))
     return out
 
@@ -34,8 +35,8 @@ def _files(folder):
 
 def test_generation_is_deterministic(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    pa = scenegen.ensure(list(NAMES), out_dir=a)
-    pb = scenegen.ensure(list(NAMES), out_dir=b)
+    pa = lightcuts_scenes.ensure(list(NAMES), out_dir=a)
+    pb = lightcuts_scenes.ensure(list(NAMES), out_dir=b)
     assert [p.name for p in pa] == [p.name for p in pb]
     fa, fb = _files(a), _files(b)
     assert "bulbs_lights.xml" in fa and "bulbs_mesh_lamps.ply" in fa
@@ -43,27 +44,27 @@ def test_generation_is_deterministic(tmp_path):
     for f in fa:
         assert fa[f] == fb[f], f
     # the mesh variant's street is byte for byte bulbs.xml's
-    street = [g for g in scenegen.scene_meshes("bulbs")]
+    street = [g for g in lightcuts_scenes.scene_meshes("bulbs")]
     for g in street:
         assert fa[f"bulbs_mesh_{g}.ply"] == fa[f"bulbs_{g}.ply"], g
-    assert set(scenegen.scene_meshes("bulbs_mesh")) == set(street) | {"lamps"}
+    assert set(lightcuts_scenes.scene_meshes("bulbs_mesh")) == set(street) | {"lamps"}
 
 
 def test_damaged_fragment_is_rewritten(tmp_path):
-    scenegen.ensure("bulbs", out_dir=tmp_path)
+    lightcuts_scenes.ensure("bulbs", out_dir=tmp_path)
     frag = tmp_path / "bulbs_lights.xml"
     good = frag.read_bytes()
     frag.write_bytes(good[: len(good) // 2])
-    scenegen.ensure("bulbs", out_dir=tmp_path)
+    lightcuts_scenes.ensure("bulbs", out_dir=tmp_path)
     assert frag.read_bytes() == good
     frag.unlink()
-    scenegen.ensure("bulbs", out_dir=tmp_path)
+    lightcuts_scenes.ensure("bulbs", out_dir=tmp_path)
     assert frag.read_bytes() == good
 
 
 def test_committed_xml_is_what_the_generator_writes():
     for name in NAMES:
-        assert (SCENES / f"{name}.xml").read_text() == scenegen.bulbs_xml(name), \
+        assert (SCENES / f"{name}.xml").read_text() == bulbs.bulbs_xml(name), \
             f"{name}.xml is stale: run python scenes/make_scenes.py --xml"
 
 
@@ -72,14 +73,14 @@ def test_xml_references_exactly_the_generated_meshes(name):
     text = (SCENES / f"{name}.xml").read_text()
     assert "--" not in text.split("-->")[0][4:]          # a well-formed XML comment
     refs = set(re.findall(r'value="generated/([^"]+\.ply)"', text))
-    assert refs == {f"{name}_{g}.ply" for g in scenegen.scene_meshes(name)}
+    assert refs == {f"{name}_{g}.ply" for g in lightcuts_scenes.scene_meshes(name)}
     includes = re.findall(r'<include filename="([^"]+)"', text)
     assert includes == (["generated/bulbs_lights.xml"] if name == "bulbs" else [])
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_meshes_are_modest_and_oriented(name):
-    meshes = scenegen.scene_meshes(name)
+    meshes = lightcuts_scenes.scene_meshes(name)
     total = sum(m.triangles for m in meshes.values())
     assert 20_000 < total < 300_000, total
     for g, m in meshes.items():
@@ -90,14 +91,14 @@ def test_meshes_are_modest_and_oriented(name):
 
 
 def test_bulbs_layout():
-    b = scenegen.street_bulbs()
+    b = bulbs.street_bulbs()
     c, L = b["center"], b["radiance"]
     assert len(c) >= 2000 and L.shape == c.shape and (L > 0).all()
     # no two bulbs overlap; they hang over the street, below the rooftops
     d = np.linalg.norm(c[:, None] - c[None], axis=-1)
     np.fill_diagonal(d, np.inf)
-    assert d.min() > 2.5 * scenegen.BULB_RADIUS
-    assert (np.abs(c[:, 0]) < scenegen.STREET_FACADE).all() and (c[:, 1] > 3.0).all()
+    assert d.min() > 2.5 * bulbs.BULB_RADIUS
+    assert (np.abs(c[:, 0]) < bulbs.STREET_FACADE).all() and (c[:, 1] > 3.0).all()
     # varied: warm white and coloured bulbs
     chroma = L.max(1) / L.min(1)
     assert (chroma < 3).mean() > 0.6 and (chroma > 10).sum() > 100
@@ -110,7 +111,7 @@ def test_emitter_counts(loaded):
     assert len(loaded["bulbs_mesh"].emitters()) == 1
     lamps = [s for s in loaded["bulbs_mesh"].shapes() if s.emitter() is not None]
     assert len(lamps) == 1 and isinstance(lamps[0], mi.Mesh)
-    assert lamps[0].face_count() == scenegen.bulb_mesh().triangles
+    assert lamps[0].face_count() == bulbs.bulb_mesh().triangles
 
 
 def test_variants_emit_the_same_power(loaded):
@@ -120,8 +121,8 @@ def test_variants_emit_the_same_power(loaded):
         assert vpls.by_kind()["oriented"] == 8 * N_BULBS
         I = vpls.lights["oriented"].numpy()["intensity"].astype(np.float64)
         power[name] = np.pi * I.sum(0)          # an oriented VPL of intensity I emits pi I
-    L = scenegen.street_bulbs()["radiance"]
-    expected = np.pi * 4 * np.pi * scenegen.BULB_RADIUS ** 2 * L.sum(0)
+    L = bulbs.street_bulbs()["radiance"]
+    expected = np.pi * 4 * np.pi * bulbs.BULB_RADIUS ** 2 * L.sum(0)
     for name, p in power.items():
         np.testing.assert_allclose(p, expected, rtol=2e-3, err_msg=name)
 

@@ -16,9 +16,9 @@ _CHILD = r"""
 import hashlib, json, sys
 import lightcuts_mi, mitsuba as mi, numpy as np
 mi.set_variant(sys.argv[1])
-from lightcuts_mi import scenegen
+import lightcuts_scenes
 from lightcuts_mi.scene_io import load_scene
-scenegen.ensure_for(sys.argv[2])
+lightcuts_scenes.ensure_for(sys.argv[2])
 out = {}
 for mode in ("none", "spatial"):
     scene = load_scene(sys.argv[2], res=(32, 24))   # each load: its own emitter order

@@ -136,11 +136,11 @@ def test_scene_bbox_diag():
 @pytest.mark.parametrize("path", sorted(glob.glob(str(SCENES / "*.xml"))),
                          ids=lambda p: os.path.basename(p))
 def test_project_scenes_load_and_render(path):
-    from lightcuts_mi import scenegen
+    import lightcuts_scenes
     if os.path.basename(path) == "hall.xml" and not os.environ.get("LIGHTCUTS_SLOW_TESTS"):
         pytest.skip("3M triangles, ~10 s to load: tests/test_scenes.py checks it; "
                     "LIGHTCUTS_SLOW_TESTS=1 loads it here too")
-    scenegen.ensure_for(path)         # the generated meshes of room.xml / hall.xml
+    lightcuts_scenes.ensure_for(path)   # the generated meshes of room.xml / hall.xml
     s = load_scene(path, res=(16, 16), spp=4)
     img = np.array(mi.render(s))
     assert img.shape == (16, 16, 3)

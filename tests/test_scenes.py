@@ -1,4 +1,4 @@
-"""The generated benchmark scenes (lightcuts_mi.scenegen; scenes/room.xml, hall.xml,
+"""The generated benchmark scenes (lightcuts_scenes; scenes/room.xml, hall.xml,
 lights_*.xml): the generator is deterministic and writes what the XML files reference,
 the triangle counts are of the sketch's scale, the light-complexity variants emit the same
 power, and the Room renders with lightcuts.
@@ -14,7 +14,8 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from lightcuts_mi import scenegen
+import lightcuts_scenes
+from lightcuts_scenes import files, hall, lights, room
 from lightcuts_mi.scene_io import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,31 +31,32 @@ TRIANGLES = {"room": (450_000, 600_000), "hall": (2_700_000, 3_300_000),
 def generated(tmp_path_factory):
     """Both scenes written once by ensure() into a temporary folder: {name: [paths]}."""
     out = tmp_path_factory.mktemp("generated")
-    return out, {name: scenegen.ensure([name], out_dir=out) for name in scenegen.SCENES}
+    return out, {name: lightcuts_scenes.ensure([name], out_dir=out)
+                 for name in lightcuts_scenes.SCENES}
 
 
 @pytest.fixture(scope="module")
 def meshes():
     """Both scenes generated a second time, in memory: {name: {group: Mesh}}."""
-    return {name: scenegen.scene_meshes(name) for name in scenegen.SCENES}
+    return {name: lightcuts_scenes.scene_meshes(name) for name in lightcuts_scenes.SCENES}
 
 
 def _sha(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-@pytest.mark.parametrize("name", sorted(scenegen.SCENES))
+@pytest.mark.parametrize("name", sorted(lightcuts_scenes.SCENES))
 def test_generator_is_deterministic(generated, meshes, name):
     out, paths = generated
-    again = {f"{name}_{g}.ply": hashlib.sha256(scenegen.ply_bytes(m)).hexdigest()
+    again = {f"{name}_{g}.ply": hashlib.sha256(files.ply_bytes(m)).hexdigest()
              for g, m in meshes[name].items()}
     assert {p.name: _sha(p) for p in paths[name]} == again
 
 
-@pytest.mark.parametrize("name", sorted(scenegen.SCENES))
+@pytest.mark.parametrize("name", sorted(lightcuts_scenes.SCENES))
 def test_triangle_counts_and_orientation(generated, meshes, name):
     out, paths = generated
-    faces = sum(scenegen.read_ply_counts(p)[1] for p in paths[name])
+    faces = sum(files.read_ply_counts(p)[1] for p in paths[name])
     lo, hi = TRIANGLES[name]
     assert lo <= faces <= hi, f"{name}: {faces:,} triangles"
     for g, m in meshes[name].items():
@@ -67,18 +69,18 @@ def test_triangle_counts_and_orientation(generated, meshes, name):
 
 
 def test_ensure_skips_up_to_date_and_force_rewrites(generated, tmp_path):
-    paths = scenegen.ensure(["room"], out_dir=tmp_path)
+    paths = lightcuts_scenes.ensure(["room"], out_dir=tmp_path)
     mtimes = [p.stat().st_mtime_ns for p in paths]
-    assert scenegen.ensure("room", out_dir=tmp_path) == paths
+    assert lightcuts_scenes.ensure("room", out_dir=tmp_path) == paths
     assert [p.stat().st_mtime_ns for p in paths] == mtimes           # nothing rewritten
     paths[0].write_bytes(b"ply\n")                                    # damaged file
-    assert scenegen.ensure("room", out_dir=tmp_path) == paths
-    assert scenegen.read_ply_counts(paths[0])[1] > 0
+    assert lightcuts_scenes.ensure("room", out_dir=tmp_path) == paths
+    assert files.read_ply_counts(paths[0])[1] > 0
     with pytest.raises(ValueError, match="unknown generated scene"):
-        scenegen.ensure(["nope"], out_dir=tmp_path)
+        lightcuts_scenes.ensure(["nope"], out_dir=tmp_path)
 
 
-@pytest.mark.parametrize("name", sorted(scenegen.SCENES))
+@pytest.mark.parametrize("name", sorted(lightcuts_scenes.SCENES))
 def test_xml_references_exactly_the_generated_meshes(generated, name):
     out, paths = generated
     text = (SCENES / f"{name}.xml").read_text()
@@ -87,27 +89,27 @@ def test_xml_references_exactly_the_generated_meshes(generated, name):
 
 
 def test_committed_light_xml_is_what_the_generator_writes():
-    for shape in scenegen.LIGHT_SHAPES:
-        assert (SCENES / f"lights_{shape}.xml").read_text() == scenegen.lights_xml(shape), \
+    for shape in lights.LIGHT_SHAPES:
+        assert (SCENES / f"lights_{shape}.xml").read_text() == lights.lights_xml(shape), \
             f"lights_{shape}.xml is stale: run python scenes/make_scenes.py --xml"
 
 
 def test_light_variants_emit_the_same_power():
     powers = {}
-    for shape in scenegen.LIGHT_SHAPES:
+    for shape in lights.LIGHT_SHAPES:
         scene = load_scene(str(SCENES / f"lights_{shape}.xml"), res=(8, 6))
         integ = mi.load_dict({"type": "vpl", "area_vpls": 256})
         vpls = integ.vpls(scene)
-        assert vpls.by_kind()["oriented"] == 256 * len(scenegen.LAMP_CENTRES)
+        assert vpls.by_kind()["oriented"] == 256 * len(lights.LAMP_CENTRES)
         I = vpls.lights["oriented"].numpy()["intensity"].astype(np.float64)
         powers[shape] = np.pi * I.sum(0)          # an oriented VPL of intensity I emits pi I
-    expected = len(scenegen.LAMP_CENTRES) * scenegen.LAMP_POWER * np.array(scenegen.LAMP_COLOR)
+    expected = len(lights.LAMP_CENTRES) * lights.LAMP_POWER * np.array(lights.LAMP_COLOR)
     for shape, p in powers.items():
         np.testing.assert_allclose(p, expected, rtol=0.01, err_msg=shape)
 
 
 def test_room_renders_with_lightcuts():
-    scenegen.ensure_for(SCENES / "room.xml")
+    lightcuts_scenes.ensure_for(SCENES / "room.xml")
     scene = load_scene(str(SCENES / "room.xml"), res=(32, 24))
     integ = mi.load_dict({"type": "lightcuts", "area_vpls": 16, "indirect_vpls": 256})
     img = np.array(integ.render(scene, scene.sensors()[0], seed=0, spp=1))
@@ -119,10 +121,10 @@ def test_room_renders_with_lightcuts():
 
 @pytest.mark.skipif(not SLOW, reason="the Hall takes ~10 s to load; LIGHTCUTS_SLOW_TESTS=1")
 def test_hall_loads_and_renders():
-    scenegen.ensure_for(SCENES / "hall.xml")
+    lightcuts_scenes.ensure_for(SCENES / "hall.xml")
     scene = load_scene(str(SCENES / "hall.xml"), res=(32, 24), spp=4)
     assert sum(s.face_count() for s in scene.shapes() if isinstance(s, mi.Mesh)) \
-        == sum(scenegen.triangle_counts("hall").values())
+        == sum(lightcuts_scenes.triangle_counts("hall").values())
     img = np.array(mi.render(scene))
     assert np.isfinite(img).all() and img.mean() > 0.05
     integ = mi.load_dict({"type": "lightcuts", "area_vpls": 8, "env_vpls": 64,
@@ -132,24 +134,25 @@ def test_hall_loads_and_renders():
 
 
 def test_xml_lights_match_the_generator():
-    """The emitters of room.xml / hall.xml sit where scenegen put their housings / rods."""
+    """The emitters of room.xml / hall.xml sit where lightcuts_scenes.room / .hall put their
+    housings / rods."""
     import xml.etree.ElementTree as ET
 
     def floats(el, *names):
         return [float(el.get(n, "0")) for n in names]
 
-    room = ET.parse(SCENES / "room.xml").getroot()
+    room_xml = ET.parse(SCENES / "room.xml").getroot()
     rects = []
-    for sh in room.iter("shape"):
+    for sh in room_xml.iter("shape"):
         if sh.get("type") == "rectangle" and sh.find("emitter") is not None:
             tr = sh.find("transform")
             sx, sy = floats(tr.find("scale"), "x", "y")
             x, y, z = floats(tr.find("translate"), "x", "y", "z")
             rects.append((x, z, sx, sy))
-    assert sorted(rects) == sorted(scenegen.ROOM_LIGHTS)
-    hall = ET.parse(SCENES / "hall.xml").getroot()
+    assert sorted(rects) == sorted(room.ROOM_LIGHTS)
+    hall_xml = ET.parse(SCENES / "hall.xml").getroot()
     spheres = [(tuple(floats(sh.find("point"), "x", "y", "z")),
                 float(sh.find("float").get("value")))
-               for sh in hall.iter("shape") if sh.get("type") == "sphere"]
-    assert sorted(c for c, _ in spheres) == sorted(scenegen.HALL_LAMPS)
-    assert {r for _, r in spheres} == {scenegen.HALL_LAMP_RADIUS}
+               for sh in hall_xml.iter("shape") if sh.get("type") == "sphere"]
+    assert sorted(c for c, _ in spheres) == sorted(hall.HALL_LAMPS)
+    assert {r for _, r in spheres} == {hall.HALL_LAMP_RADIUS}

@@ -17,7 +17,7 @@ over the scene's own ``<integrator>`` parameters when it is the same plugin. ``r
 ``reference`` write ``OUT.exr`` plus a tone-mapped ``OUT.png`` preview; ``compare`` writes
 an error heat map (``TEST_error.png`` beside TEST unless told otherwise). The generated
 benchmark scenes (``room.xml``, ``hall.xml``) get their meshes written on first use
-(:func:`lightcuts_mi.scenegen.ensure_for`).
+(:func:`lightcuts_scenes.ensure_for`).
 
 Every output path is checked (its folder exists or can be created, and a file can be
 created there) before anything is rendered; outputs are written only after the render

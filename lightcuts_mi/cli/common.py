@@ -400,7 +400,7 @@ def _scene_file(path: str) -> str:
     """The scene's absolute path, after checking it exists and writing the meshes of a
     generated benchmark scene (room.xml, hall.xml: ``generated/<stem>_*.ply``) if they are
     missing."""
-    from .. import scenegen
+    import lightcuts_scenes   # the scene generator: not the renderer's
     from ..scene_io import _check_path
 
     path = _check_path(path)  # SceneError: not found / not a file, with what to do
@@ -410,13 +410,13 @@ def _scene_file(path: str) -> str:
             generated = f"generated/{stem}_" in fh.read()   # not just any 'room.xml'
     except OSError as e:
         raise CLIError(f"cannot read scene {path}: {e.strerror or e}") from None
-    if stem in scenegen.SCENES and generated:
+    if stem in lightcuts_scenes.SCENES and generated:
         gen = os.path.join(os.path.dirname(path), "generated")
         if not os.path.isfile(os.path.join(gen, f"{stem}.json")):
             print(f"{PROG}: writing the meshes of {os.path.basename(path)} into {gen} "
                   "(once)", file=sys.stderr)
         try:
-            scenegen.ensure_for(path)
+            lightcuts_scenes.ensure_for(path)
         except OSError as e:
             raise CLIError(f"cannot write the meshes of {path} into {gen}: "
                            f"{e.strerror or e}") from None

@@ -1,9 +1,9 @@
 <!-- Geometry, materials and camera shared by the light-complexity scenes
      ../lights_disk.xml, ../lights_cylinder.xml and ../lights_sphere.xml (an include fragment:
      no lights, no <default>s: the including scene declares res_x, res_y, spp). A 16 x 16 m
-     floor under a 4 x 4 grid of lamps 1.9 m up (scenegen.LAMP_CENTRES); a low wall, a
-     table, four pillars taller than the lamps, boxes and spheres cast shadows from the
-     lamps onto the floor and each other. Analytic shapes only (nothing generated). -->
+     floor under a 4 x 4 grid of lamps 1.9 m up (lightcuts_scenes.lights.LAMP_CENTRES); a
+     low wall, a table, four pillars taller than the lamps, boxes and spheres cast shadows
+     from the lamps onto the floor and each other. Analytic shapes only (nothing generated). -->
 <scene version="3.0.0">
     <sensor type="perspective">
         <float name="fov" value="62"/>
