@@ -1,37 +1,15 @@
-"""Upper bounds on the geometric term G and the material term M over a cluster of lights.
+"""Upper bound of the material term over a cluster of lights: ``M_up``, per shading point
+(:func:`point_material`: coefficients, textures evaluated) and per (point, cluster) entry
+(:func:`m_upper`).
 
-Lightcuts refines a cluster when ``M_up * G_up * I_C`` exceeds the error threshold, so every
-bound here must dominate the exact per-light value the VPL estimate (``vpls.py``) computes:
-
-* omni ``G = 1/d^2``; oriented ``G = max(0, n_y . (x-y)/d) / d^2``; directional ``G = 1``;
-  then ``G := min(G, clamp)``;
-* ``M = bsdf.eval(ctx, si, si.to_local(wi))`` (Mitsuba's BSDF value *with* the receiver cosine).
-
-All functions are Dr.Jit code over flat arrays (one lane per (point, node) entry); Mitsuba types
-are looked up at call time, so the module works with any JIT RGB variant (``llvm_ad_rgb``,
-``cuda_ad_rgb``). Scalar variants are not supported by :func:`point_material` (no registry ids).
+It must dominate the exact per-light value of the VPL estimate (``vpls.py``):
+``M = bsdf.eval(ctx, si, si.to_local(wi))`` (Mitsuba's BSDF value *with* the receiver
+cosine). Each BSDF's recipe comes from the material table
+(:mod:`lightcuts_mi.bounds.materials`). Scalar variants are not supported by
+:func:`point_material` (no registry ids).
 
 Derivations
 -----------
-``box_cos_bound(bmin, bmax, a)`` -- max of ``cos(v, a)`` over the box.  Rotate the box into a frame
-``(s, t, a)``; the AABB of its 8 rotated corners is ``centre' +- |R| h`` and contains the rotated box.
-Over that AABB ``cos = z / sqrt(x^2+y^2+z^2)`` increases with ``z`` (derivative
-``(x^2+y^2)/r^3 >= 0``), so ``z = Mz``.  If ``Mz > 0`` the cosine grows as ``x^2+y^2`` shrinks: take the
-nearest-to-zero x and y extents (0 when the interval contains 0).  If ``Mz < 0`` it grows as
-``x^2+y^2`` grows: take the farthest extents.  A box containing the origin gives 1.  The rotated
-extents are padded by 1e-6 (relative) against rounding.
-
-``dist2_to_box`` -- squared distance to the nearest point of the box (0 inside).
-
-``g_upper`` -- omni: ``1/d2min`` (inf inside the box).  Oriented: the emission cosine is
-``cos(n_y, x-y)`` with ``n_y`` in the cone ``(axis, theta_c)`` and ``x-y`` in the box
-``[x-bmax, x-bmin]``; with ``theta_min`` the smallest angle between the axis and that box
-(``cos theta_min = box_cos_bound``), the angle between ``n_y`` and ``x-y`` is at least
-``max(0, theta_min - theta_c)``, hence ``cos_up = 1`` if ``theta_min <= theta_c`` else
-``cos(theta_min - theta_c)`` (clamped at 0; ``cos_half = -1`` means 1).  ``G_up = cos_up/d2min``
-(0 if ``cos_up = 0``).  Directional: 1.  Finally ``min(G_up, clamp)``: ``min`` is monotone, so the
-node clamp (max over its lights) keeps the bound.
-
 ``m_upper`` -- per family, with ``c_up = max(0, box_cos_bound(box, n'))`` (``n'``: the shading normal,
 flipped to the side of ``wo`` for two-sided materials) bounding ``cos_o`` at the light side:
 
@@ -121,12 +99,12 @@ flipped to the side of ``wo`` for two-sided materials) bounding ``cos_o`` at the
   - clearcoat (principled, front): Mitsuba evaluates ``0.25 cc F_schlick(0.04) D_GTR1(H) G_cc
     cos_o`` (no ``1/(4 cos_i)``); ``G_cc <= smith_ggx1(wi, 0.25)``, ``D_GTR1`` is monotone in
     ``theta_h`` (its sup at ``theta_h_min`` for ``a^2 < 1``; the float32 ``1 + (a^2-1) cos^2``
-    is covered by ``-3e-7``), times ``c_up``: the second reflection slot (``_DIST_GTR1``).
+    is covered by ``-3e-7``), times ``c_up``: the second reflection slot (``DIST_GTR1``).
   - principled transmission: exactly roughdielectric's form with ``S_t = sqrt(base_color)
     (1-m) spec_trans`` and the relative eta ``eta`` / ``1/eta``.  Thin transmission:
     ``spec_trans base_color (1-F) D_s(H') G_s/(4 cos_i)`` with ``H'`` the half-vector of the
     light mirrored at the surface: the reflection-lobe bound of the mirrored light cone with
-    the scaled roughness ``(0.65 eta - 0.35) r`` (``_DIST_GGX_MIRROR``).  Thin diffuse
+    the scaled roughness ``(0.65 eta - 0.35) r`` (``DIST_GGX_MIRROR``).  Thin diffuse
     transmission: ``(1-t) diff_trans/2 rho/pi cos`` on the other side (``kdt``).
   - ``mask`` / ``twosided`` / ``bumpmap`` / ``normalmap`` around them as above (weights scale
     every coefficient); ``blendbsdf`` with a principled part and another non-zero part:
@@ -134,603 +112,21 @@ flipped to the side of ``wo`` for two-sided materials) bounding ``cos_o`` at the
     lobes exceed the row's slots).
 * scenes whose table needs none of the extended slots (no second / transmission lobe, no bump)
   keep the plain :class:`PointMaterial` and the original kernels.
-
-Fallback rule: any other BSDF (unknown class, e.g. ``hair``, ``measured``, or a blend
-containing ``principled``) gets ``+inf`` -- the cut search then refines it to exact leaves -- and its class name
-(the innermost unbounded one for composites) is recorded in ``MaterialTable.unbounded`` so the
-integrator can warn.  Exception: a BSDF whose flags hold only
-diffuse reflection is bounded like ``diffuse`` (measured ``k``, ``tau = 1``) *if* it passes a
-Lambertian check at table build time (4096 random uv/wi/wo: ``eval <= k cos_o``); otherwise it
-is unbounded too.  Never a silent zero: points
-whose BSDF id is not in the table are unbounded; only points with no surface (id 0) or inactive
-lanes get 0.  Textured ``alpha``/``specular_reflectance`` are evaluated per shading point with the
-texture itself (exact, so no conservative guess is needed).
 """
-
 from __future__ import annotations
 
-import math
-import re
-from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 import drjit as dr
 import mitsuba as mi
 
-__all__ = [
-    "box_cos_bound", "dist2_to_box", "g_upper", "MaterialTable", "build_material_table",
-    "PointMaterial", "point_material", "m_upper",
-]
+from .geometric import box_cos_bound
+from .materials import (DIST_GGX, DIST_GGX_MIRROR, DIST_GTR1, DIST_NONE, MaterialTable, children,
+                        diffuse_context)
 
-from .lighttree import KINDS as _KINDS  # noqa: E402
-_DIST_NONE, _DIST_BECKMANN, _DIST_GGX = 0, 1, 2
-_DIST_GTR1 = 3            # principled clearcoat: k D_GTR1(H) cos_o (second reflection slot)
-_DIST_GGX_MIRROR = 4      # principledthin transmission: a GGX reflection lobe of the mirrored wi
 _SPEC_MARGIN = 1.001      # covers Beckmann's G1 fit (<= 1.0000613) and float rounding
 _ANGLE_EPS = 2e-5         # radians subtracted from the half-vector angle (rounding)
-_BOX_PAD = 1e-6           # relative padding of the rotated box
 
-
-# --------------------------------------------------------------------------- geometry
-
-def box_cos_bound(bmin: mi.Vector3f, bmax: mi.Vector3f, axis: mi.Vector3f) -> mi.Float:
-    """Max over v in the box [bmin, bmax] of dot(v/|v|, axis), axis a unit vector.
-
-    Box-cosine lemma (see module docstring): AABB of the box in a frame whose z is ``axis``,
-    ``Mz / sqrt(mx^2 + my^2 + Mz^2)`` with nearest-to-zero x/y extents for ``Mz > 0``, farthest for
-    ``Mz < 0``; 1 when the box contains the origin.
-    """
-    bmin, bmax, axis = mi.Vector3f(bmin), mi.Vector3f(bmax), mi.Vector3f(axis)
-    frame = mi.Frame3f(axis)
-    c = (bmin + bmax) * 0.5
-    h = (bmax - bmin) * 0.5
-    cl = frame.to_local(c)
-    el = mi.Vector3f(dr.dot(dr.abs(frame.s), h), dr.dot(dr.abs(frame.t), h),
-                     dr.dot(dr.abs(frame.n), h))
-    el = el + _BOX_PAD * (dr.abs(cl) + el) + 1e-30
-    lo, hi = cl - el, cl + el
-    near = dr.maximum(dr.maximum(lo, -hi), 0.0)          # distance of the interval to 0
-    far = dr.abs(cl) + el
-    mz = hi.z
-    r2 = dr.select(mz > 0, dr.square(near.x) + dr.square(near.y),
-                   dr.square(far.x) + dr.square(far.y))
-    den2 = r2 + dr.square(mz)
-    cosv = dr.select(den2 > 0, mz * dr.rsqrt(dr.maximum(den2, 1e-38)), 1.0)
-    inside = dr.all((bmin <= 0) & (bmax >= 0))
-    return dr.select(inside, 1.0, dr.minimum(cosv, 1.0))
-
-
-def dist2_to_box(x: mi.Point3f, bmin: mi.Vector3f, bmax: mi.Vector3f) -> mi.Float:
-    """Squared distance from x to the box [bmin, bmax] (0 inside)."""
-    x, bmin, bmax = mi.Vector3f(x), mi.Vector3f(bmin), mi.Vector3f(bmax)
-    d = dr.maximum(dr.maximum(bmin - x, x - bmax), 0.0)
-    return dr.squared_norm(d)
-
-
-def _cos_cone_box(cb: mi.Float, cos_half: mi.Float) -> mi.Float:
-    """cos(max(0, theta_min - theta_cone)), clamped at 0; cos_half <= -1 means 1."""
-    cb = dr.clip(cb, -1.0, 1.0)
-    ch = dr.clip(mi.Float(cos_half), -1.0, 1.0)
-    c = cb * ch + dr.safe_sqrt(1 - dr.square(cb)) * dr.safe_sqrt(1 - dr.square(ch))
-    c = dr.select((cb >= ch) | (ch <= -1.0), 1.0, c)
-    return dr.clip(c, 0.0, 1.0)
-
-
-def g_upper(kind: str, x: mi.Point3f, bmin: mi.Vector3f, bmax: mi.Vector3f,
-            axis: Optional[mi.Vector3f] = None, cos_half: Any = -1.0,
-            clamp: Any = None) -> mi.Float:
-    """Upper bound of the (clamped) geometric term over a cluster.
-
-    kind: 'omni' (1/d2min), 'oriented' (cos_up/d2min, cone (axis, cos_half)) or 'directional' (1);
-    ``clamp`` is the node's max clamp (None = unclamped).  Inside the box: inf (then the clamp).
-    """
-    if kind not in _KINDS:
-        raise ValueError(f"g_upper: kind must be one of {_KINDS}, got {kind!r}")
-    if kind == "directional":
-        width = dr.width(bmin) if bmin is not None else 1
-        g = dr.full(mi.Float, 1.0, width)
-    else:
-        d2 = dist2_to_box(x, bmin, bmax)
-        if kind == "omni":
-            g = dr.rcp(d2)                                     # inf where d2 == 0
-        else:
-            if axis is None:
-                raise ValueError("g_upper: kind='oriented' needs axis and cos_half")
-            xv = mi.Vector3f(x)
-            cb = box_cos_bound(xv - mi.Vector3f(bmax), xv - mi.Vector3f(bmin), axis)
-            cos_up = _cos_cone_box(cb, cos_half)
-            g = dr.select(cos_up > 0, cos_up / d2, 0.0)
-    if clamp is not None:
-        g = dr.minimum(g, mi.Float(clamp))
-    return g
-
-
-# --------------------------------------------------------------------------- material table
-
-class _ChildCollector(mi.TraversalCallback):
-    """Collects the (name -> value/object) pairs an object exposes through traverse()."""
-
-    def __init__(self):
-        super().__init__()
-        self.items: dict[str, Any] = {}
-
-    def put(self, name, value, flags=None, *args):  # noqa: D401 - mitsuba callback
-        self.items[name] = value
-
-    def put_object(self, name, value, flags=None, *args):
-        self.items[name] = value
-
-    def put_value(self, name, value, flags=None, *args):
-        self.items[name] = value
-
-
-def _children(obj) -> dict[str, Any]:
-    """Child objects by name; plain values (passed as capsules) are read via mi.traverse."""
-    cb = _ChildCollector()
-    obj.traverse(cb)
-    items = cb.items
-    if any(type(v).__name__ == "PyCapsule" for v in items.values()):
-        params = mi.traverse(obj)
-        for k, v in list(items.items()):
-            if type(v).__name__ == "PyCapsule":
-                items[k] = params[k] if k in params.keys() else None
-    return items
-
-
-@dataclass
-class _Param:
-    """A BSDF parameter: a constant (float / 3-tuple) or a texture evaluated per point."""
-    const: Any = None
-    texture: Any = None
-
-
-def _read_param(value, default, channels: int) -> _Param:
-    """Turn a traverse() child (float, Float, texture object) into a _Param."""
-    if value is None:
-        return _Param(const=default)
-    if isinstance(value, (int, float)):
-        v = float(value)
-        return _Param(const=v if channels == 1 else (v,) * 3)
-    if isinstance(value, mi.Texture):
-        items = _children(value)
-        if set(items.keys()) == {"value"}:      # uniform / srgb constant textures
-            return _read_param(items["value"], default, channels)
-        return _Param(texture=value)
-    # Dr.Jit array of width 1 (Float or Color3f)
-    arr = dr.ravel(value) if dr.is_array_v(value) else value
-    flat = [float(a) for a in (arr.numpy() if hasattr(arr, "numpy") else [arr])]
-    if channels == 1:
-        return _Param(const=float(flat[0]) if len(flat) == 1 else max(flat))
-    if len(flat) == 1:
-        return _Param(const=(flat[0],) * 3)
-    return _Param(const=tuple(flat[:3]))
-
-
-@dataclass
-class _Spec:
-    """One microfacet lobe: reflection, or (``trans``) transmission through the surface."""
-    dist: int
-    alpha_u: _Param
-    alpha_v: _Param
-    eta: float = 0.0       # reflection: Fresnel eta (0: F <= 1); transmission: relative eta
-    spec: _Param = field(default_factory=lambda: _Param(const=(1.0, 1.0, 1.0)))
-    scale: float = 1.0     # upper bound of the blend / mask weight in front of the lobe
-    trans: bool = False
-
-
-@dataclass
-class _Lobe:
-    """Bound recipe for one side of one BSDF: diffuse part + microfacet lobes (+ bump frame)."""
-    kind: str = "zero"                 # 'zero' | 'bounded' | 'unbounded'
-    has_diffuse: bool = False
-    tau: float = 1.0
-    specs: list = field(default_factory=list)
-    bump: Any = None                   # BumpMap / NormalMap whose perturbed frame the row uses
-    mirror: bool = False               # bump reached through twosided's back (wi.z mirrored)
-    name: str = ""
-    principled: Any = None             # (bsdf, thin, side): coefficients computed per point
-    pscale: float = 1.0                # weight upper bound in front of a principled recipe
-
-    def _slot(self, trans: bool, i: int):
-        s = [p for p in self.specs if p.trans == trans]
-        return s[i] if i < len(s) else None
-
-    @property
-    def dist(self) -> int:
-        s = self._slot(False, 0)
-        return s.dist if (s is not None and self.kind == "bounded") else _DIST_NONE
-
-
-_N_SLOTS = 3            # reflection lobe 1, reflection lobe 2, transmission lobe
-_SLOT_SPEC = ((False, 0), (False, 1), (True, 0))
-
-
-@dataclass
-class MaterialTable:
-    """Per-scene bound recipes, one row per (BSDF, side): row 2*i + (wi below the surface).
-
-    Rows 0/1: no surface (zero); rows 2/3: BSDF id not in the table (unbounded).
-    ``lut[registry id] = i``; ``unbounded``: class names bounded by +inf.
-    ``dist``..``spec``: first reflection lobe; ``slots``: the same arrays for the second
-    reflection lobe and the transmission lobe (only when ``extended``).
-    """
-    lut: Any
-    has_diffuse: Any
-    tau: Any
-    dist: Any
-    alpha_u: Any
-    alpha_v: Any
-    eta: Any
-    spec: Any
-    unbounded_row: Any
-    lobes: list
-    names: list
-    unbounded: list
-    textured: list                     # (row, lobe) with at least one texture parameter
-    extended: bool = False             # second lobe / transmission / bump rows present
-    slots: list = field(default_factory=list)     # [slot 1, slot 2] dicts of arrays
-    textured_slots: list = field(default_factory=list)   # (row, slot, _Spec) textured
-    bumps: list = field(default_factory=list)     # (row, BumpMap/NormalMap, mirrored)
-    principled: list = field(default_factory=list)  # (row, bsdf, thin, side, weight bound)
-
-
-def _distribution(bsdf) -> int:
-    m = re.search(r"distribution\s*=\s*(\w+)", str(bsdf))
-    if m is None:
-        raise ValueError(f"cannot read the microfacet distribution of {bsdf.class_name()}")
-    d = m.group(1).lower()
-    if d == "ggx":
-        return _DIST_GGX
-    if d == "beckmann":
-        return _DIST_BECKMANN
-    raise ValueError(f"unknown microfacet distribution {d!r} in {bsdf.class_name()}")
-
-
-def _probe_si(n: int, seed: int = 7):
-    """A dummy SurfaceInteraction3f (z-up frame, random uv) for build-time probes."""
-    si = dr.zeros(mi.SurfaceInteraction3f, n)
-    rng = mi.PCG32(size=n, initstate=seed)
-    si.uv = mi.Point2f(rng.next_float32(), rng.next_float32())
-    si.p = mi.Point3f(si.uv.x, si.uv.y, 0.0)
-    si.n = mi.Normal3f(0, 0, 1)
-    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
-    si.dp_du = mi.Vector3f(1, 0, 0)
-    si.dp_dv = mi.Vector3f(0, 1, 0)
-    return si, rng
-
-
-def _diffuse_ctx():
-    ctx = mi.BSDFContext()
-    ctx.type_mask = mi.BSDFFlags.DiffuseReflection
-    return ctx
-
-
-def _measure_tau(bsdf) -> float:
-    """max over cos_o of (diffuse eval(wi=n, wo) / cos_o) / (diffuse eval(wi=n, wo=n))."""
-    mus = [1e-4] + [k / 63.0 for k in range(1, 64)] + [(k + 0.5) / 1024.0 for k in range(1024)]
-    m = len(mus)
-    si, _ = _probe_si(m)
-    si.wi = mi.Vector3f(0, 0, 1)
-    mu = mi.Float(mus)
-    wo = mi.Vector3f(dr.safe_sqrt(1 - dr.square(mu)), 0.0, mu)
-    ctx = _diffuse_ctx()
-    v = bsdf.eval(ctx, si, wo)
-    v0 = bsdf.eval(ctx, si, mi.Vector3f(0, 0, 1))
-    ratio = (v[0] / mu) / v0[0]
-    tau = float(dr.max(ratio)[0])
-    if not math.isfinite(tau) or tau <= 0:
-        raise ValueError(f"transmittance probe failed for {bsdf.class_name()}")
-    return max(1.0, tau) * (1 + 1e-4)
-
-
-def _is_lambertian(bsdf) -> bool:
-    """Build-time check that eval <= k * cos_o, k measured at wo = n (as point_material does)."""
-    n = 4096
-    try:
-        si, rng = _probe_si(n, seed=11)
-
-        def rand_dir():
-            return mi.warp.square_to_uniform_sphere(mi.Point2f(rng.next_float32(),
-                                                               rng.next_float32()))
-        si.wi = rand_dir()
-        wo = rand_dir()
-        s = dr.mulsign(mi.Float(1.0), si.wi.z)
-        k = mi.Color3f(bsdf.eval(_diffuse_ctx(), si, mi.Vector3f(0, 0, s)))
-        v = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, wo))
-        bound = k * dr.maximum(wo.z * s, 0.0) * 1.001 + 1e-7
-        ok = dr.all(dr.all((v <= bound) & dr.isfinite(v) & dr.isfinite(k)), axis=None)
-        return bool(ok)
-    except Exception:  # any failure to evaluate: not provably Lambertian
-        return False
-
-
-
-def _const_weight(tex_or_value, default: float) -> tuple[float, float]:
-    """(upper bound of 1 - w, upper bound of w) for a blend weight / opacity in [0, 1]."""
-    p = _read_param(tex_or_value, default, 1)
-    if p.texture is None:
-        w = min(max(float(p.const), 0.0), 1.0)
-        return 1.0 - w, w
-    try:                                          # bitmaps know their maximum
-        wmax = min(max(float(p.texture.max()), 0.0), 1.0)
-    except Exception:
-        wmax = 1.0
-    return 1.0, wmax
-
-
-def _scaled(lb: _Lobe, s: float) -> _Lobe:
-    return _Lobe(kind=lb.kind, has_diffuse=lb.has_diffuse, tau=lb.tau,
-                 specs=[_Spec(**{**p.__dict__, "scale": p.scale * s}) for p in lb.specs],
-                 bump=lb.bump, mirror=lb.mirror, name=lb.name, principled=lb.principled,
-                 pscale=lb.pscale * s)
-
-
-def _combine(parts, name: str) -> _Lobe:
-    """Sum of weighted recipes [(lobe, weight upper bound)] (blendbsdf)."""
-    parts = [(lb, w) for lb, w in parts if w > 0 and lb.kind != "zero"]
-    if any(lb.kind == "unbounded" for lb, _ in parts):
-        return _Lobe(kind="unbounded", name=name)
-    if not parts:
-        return _Lobe(kind="zero", name=name)
-    bumps = {(id(lb.bump), lb.mirror) if lb.bump is not None else None for lb, _ in parts}
-    if len(bumps) > 1:                            # two different shading frames: not supported
-        return _Lobe(kind="unbounded", name=name)
-    if any(lb.principled is not None for lb, _ in parts):
-        if len(parts) > 1:     # principled + another lobe: slots full, probe polluted
-            return _Lobe(kind="unbounded", name=name)
-        return _scaled(parts[0][0], parts[0][1])
-    diff = [lb for lb, _ in parts if lb.has_diffuse]
-    out = _Lobe(kind="bounded", has_diffuse=bool(diff),
-                tau=max([lb.tau for lb in diff], default=1.0), bump=parts[0][0].bump,
-                mirror=parts[0][0].mirror, name=name)
-    for lb, w in parts:
-        out.specs += _scaled(lb, w).specs
-    return out
-
-
-def _merge_specs(lb: _Lobe) -> _Lobe:
-    """Fold lobes into the table's slots (2 reflection, 1 transmission); identical constant
-    lobes are summed; more lobes than slots: unbounded."""
-    if lb.kind != "bounded":
-        return lb
-    merged: list = []
-    for p in lb.specs:
-        for q in merged:
-            same = (q.trans == p.trans and q.dist == p.dist and q.eta == p.eta
-                    and all(x.texture is None for x in (p.alpha_u, p.alpha_v, p.spec,
-                                                         q.alpha_u, q.alpha_v, q.spec))
-                    and q.alpha_u.const == p.alpha_u.const and q.alpha_v.const == p.alpha_v.const)
-            if same:
-                q.spec = _Param(const=tuple(a * q.scale + b * p.scale for a, b in
-                                            zip(q.spec.const, p.spec.const)))
-                q.scale = 1.0
-                break
-        else:
-            merged.append(_Spec(**p.__dict__))
-    lb.specs = merged
-    if sum(not p.trans for p in merged) > 2 or sum(p.trans for p in merged) > 1:
-        return _Lobe(kind="unbounded", name=lb.name)
-    return lb
-
-
-def _alpha_uv(ch):
-    au = ch.get("alpha_u", ch.get("alpha"))
-    av = ch.get("alpha_v", au)
-    return _read_param(au, 0.1, 1), _read_param(av, 0.1, 1)
-
-
-def _classify(bsdf, depth: int = 0) -> tuple[_Lobe, _Lobe]:
-    """(front lobe, back lobe) bound recipes for one BSDF (recursive for composites)."""
-    f, b = _classify_raw(bsdf, depth)
-    return _merge_specs(f), _merge_specs(b)
-
-
-def _classify_raw(bsdf, depth: int) -> tuple[_Lobe, _Lobe]:
-    cname = bsdf.class_name()
-    flags = int(bsdf.flags())
-    F = mi.BSDFFlags
-    smooth = int(F.DiffuseReflection | F.GlossyReflection | F.DiffuseTransmission
-                 | F.GlossyTransmission)
-    zero = _Lobe(kind="zero", name=cname)
-    unb = _Lobe(kind="unbounded", name=cname)
-    if depth > 8:
-        return unb, unb
-    if flags & smooth == 0:
-        return zero, zero                                 # delta / null lobes only: M = 0
-    ch = _children(bsdf)
-    if cname.startswith("TwoSided"):
-        b0 = ch.get("brdf_0")
-        b1 = ch.get("brdf_1", b0)
-        if b0 is None:
-            return unb, unb
-        front, back = _classify(b0, depth + 1)[0], _classify(b1, depth + 1)[0]
-        if back.kind == "bounded" and back.bump is not None:
-            back = _scaled(back, 1.0)
-            back.mirror = True
-        return front, back
-    if cname == "MaskBSDF":
-        nested = ch.get("nested_bsdf")
-        if nested is None:
-            return unb, unb
-        w = _const_weight(ch.get("opacity"), 0.5)[1]
-        return tuple(_combine([(lb, w)], lb.name) for lb in _classify(nested, depth + 1))
-    if cname == "BlendBSDF":
-        b0, b1 = ch.get("bsdf_0"), ch.get("bsdf_1")
-        if b0 is None or b1 is None:
-            return unb, unb
-        w0, w1 = _const_weight(ch.get("weight"), 0.5)
-        s0, s1 = _classify(b0, depth + 1), _classify(b1, depth + 1)
-        return (_combine([(s0[0], w0), (s1[0], w1)], cname),
-                _combine([(s0[1], w0), (s1[1], w1)], cname))
-    if cname in ("BumpMap", "NormalMap"):
-        nested = ch.get("nested_bsdf")
-        if nested is None:
-            return unb, unb
-        out = []
-        for lb in _classify(nested, depth + 1):
-            if lb.kind == "bounded":
-                if lb.bump is not None:                   # nested bump maps: not supported
-                    lb = _Lobe(kind="unbounded", name=cname)
-                else:
-                    lb = _Lobe(kind="bounded", has_diffuse=lb.has_diffuse, tau=lb.tau,
-                               specs=lb.specs, bump=bsdf, name=lb.name,
-                               principled=lb.principled, pscale=lb.pscale)
-            out.append(lb)
-        return tuple(out)
-    if cname == "SmoothDiffuse":
-        return _Lobe(kind="bounded", has_diffuse=True, tau=1.0, name=cname), zero
-    if cname == "SmoothPlastic":
-        eta = float(ch["eta"])
-        clone = mi.load_dict({"type": "plastic", "int_ior": eta, "ext_ior": 1.0})
-        return _Lobe(kind="bounded", has_diffuse=True, tau=_measure_tau(clone), name=cname), zero
-    if cname == "RoughPlastic":
-        eta = _read_param(ch.get("eta"), 1.5, 1).const
-        alpha = _read_param(ch.get("alpha"), 0.1, 1).const
-        dist = _distribution(bsdf)
-        clone = mi.load_dict({"type": "roughplastic", "int_ior": eta, "ext_ior": 1.0,
-                              "alpha": alpha,
-                              "distribution": "ggx" if dist == _DIST_GGX else "beckmann"})
-        spec = _Spec(dist=dist, alpha_u=_Param(const=alpha), alpha_v=_Param(const=alpha),
-                     eta=eta, spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3))
-        return _Lobe(kind="bounded", has_diffuse=True, tau=_measure_tau(clone), specs=[spec],
-                     name=cname), zero
-    if cname == "PolarizedPlastic":
-        # RGB mode: diffuse (1-F(cos_i))(1-F(cos_o)) rho/pi cos_o -> tau <= 1 (F(cos_o) >= F(1));
-        # specular F D G S / (4 cos_i) with the dielectric F of eta (textured eta: F <= 1)
-        eta = _read_param(ch.get("eta"), 1.49, 1)
-        au, av = _alpha_uv(ch)
-        spec = _Spec(dist=_distribution(bsdf), alpha_u=au, alpha_v=av,
-                     eta=float(eta.const) if eta.texture is None else 0.0,
-                     spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3))
-        return _Lobe(kind="bounded", has_diffuse=True, tau=1.0, specs=[spec], name=cname), zero
-    if cname == "RoughConductor":
-        au, av = _alpha_uv(ch)
-        spec = _Spec(dist=_distribution(bsdf), alpha_u=au, alpha_v=av, eta=0.0,
-                     spec=_read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3))
-        return _Lobe(kind="bounded", specs=[spec], name=cname), zero
-    if cname == "RoughDielectric":
-        au, av = _alpha_uv(ch)
-        eta = float(_read_param(ch.get("eta"), 1.5, 1).const)
-        dist = _distribution(bsdf)
-        sr = _read_param(ch.get("specular_reflectance"), (1.0,) * 3, 3)
-        st_ = _read_param(ch.get("specular_transmittance"), (1.0,) * 3, 3)
-        sides = []
-        for e_refl, e_rel in ((eta, eta), (0.0, 1.0 / eta)):   # camera outside / inside
-            sides.append(_Lobe(kind="bounded", name=cname, specs=[
-                _Spec(dist=dist, alpha_u=au, alpha_v=av, eta=e_refl, spec=sr),
-                _Spec(dist=dist, alpha_u=au, alpha_v=av, eta=e_rel, spec=st_, trans=True)]))
-        return sides[0], sides[1]
-    if cname in ("Principled", "PrincipledThin"):
-        thin = cname == "PrincipledThin"
-        return tuple(_Lobe(kind="bounded", name=cname, principled=(bsdf, thin, side))
-                     for side in ("front", "front" if thin else "back"))
-    diffuse_only = flags & smooth == int(F.DiffuseReflection)
-    if diffuse_only and _is_lambertian(bsdf):
-        lobe = _Lobe(kind="bounded", has_diffuse=True, tau=1.0, name=cname)
-        return lobe, lobe
-    return unb, unb
-
-
-def _bsdf_id(bsdf) -> int:
-    return int(dr.reinterpret_array(mi.UInt32, mi.BSDFPtr(bsdf))[0])
-
-
-def _collect_bsdfs(obj, out: dict, depth: int = 0) -> None:
-    """BSDFs reachable from obj through shapes (also shape groups / instances)."""
-    if depth > 8:
-        return
-    if isinstance(obj, mi.Scene):
-        for s in obj.shapes():
-            _collect_bsdfs(s, out, depth + 1)
-        return
-    if isinstance(obj, mi.Shape):
-        b = obj.bsdf()
-        if b is not None:
-            out.setdefault(_bsdf_id(b), b)
-    for v in _children(obj).values():
-        if isinstance(v, mi.BSDF):
-            out.setdefault(_bsdf_id(v), v)
-        elif isinstance(v, mi.Shape):
-            _collect_bsdfs(v, out, depth + 1)
-
-
-def _slot_arrays(lobes, trans: bool, i: int) -> dict:
-    specs = [lb._slot(trans, i) if lb.kind == "bounded" else None for lb in lobes]
-
-    def const(p, default):
-        return p.const if p.texture is None else default
-    sp = [(1.0,) * 3 if s is None else tuple(c * s.scale for c in const(s.spec, (1.0,) * 3))
-          for s in specs]
-    return dict(
-        dist=mi.UInt32([s.dist if s is not None else 0 for s in specs]),
-        alpha_u=mi.Float([float(const(s.alpha_u, 1.0)) if s else 1.0 for s in specs]),
-        alpha_v=mi.Float([float(const(s.alpha_v, 1.0)) if s else 1.0 for s in specs]),
-        eta=mi.Float([float(s.eta) if s else 0.0 for s in specs]),
-        spec=mi.Color3f([c[0] for c in sp], [c[1] for c in sp], [c[2] for c in sp]))
-
-
-def build_material_table(scene: mi.Scene) -> MaterialTable:
-    """Classify every BSDF of the scene once (see module docstring for the families)."""
-    if not dr.is_jit_v(mi.Float):
-        raise ValueError(f"build_material_table needs a JIT variant, not {mi.variant()!r}")
-    bsdfs: dict[int, Any] = {}
-    _collect_bsdfs(scene, bsdfs)
-    lobes = [_Lobe(kind="zero", name="<no surface>"), _Lobe(kind="zero", name="<no surface>"),
-             _Lobe(kind="unbounded", name="<unknown id>"),
-             _Lobe(kind="unbounded", name="<unknown id>")]
-    names = ["<no surface>", "<unknown id>"]
-    max_id = max(bsdfs.keys(), default=0)
-    lut = [1] * (max_id + 1)
-    lut[0] = 0
-    unbounded = []
-    bumps = []
-    principled = []
-    for bid, b in sorted(bsdfs.items()):
-        front, back = _classify(b)
-        lut[bid] = len(names)
-        for side, lb in enumerate((front, back)):
-            if lb.kind == "bounded" and lb.bump is not None:
-                bumps.append((2 * len(names) + side, lb.bump, lb.mirror))
-            if lb.kind == "bounded" and lb.principled is not None:
-                principled.append((2 * len(names) + side, *lb.principled, lb.pscale))
-        names.append(b.class_name())
-        lobes += [front, back]
-        for lb in (front, back):
-            if lb.kind == "unbounded" and lb.name not in unbounded:
-                unbounded.append(lb.name)
-
-    s0 = _slot_arrays(lobes, False, 0)
-    extended = any(lb.kind == "bounded" and (lb.bump is not None or len(lb.specs) > 1
-                                             or any(p.trans for p in lb.specs)
-                                             or lb.principled is not None)
-                   for lb in lobes)
-    textured_slots = []
-    for r, lb in enumerate(lobes):
-        for j, (tr, i) in enumerate(_SLOT_SPEC):
-            s = lb._slot(tr, i) if lb.kind == "bounded" else None
-            if s is not None and any(p.texture is not None
-                                     for p in (s.alpha_u, s.alpha_v, s.spec)):
-                textured_slots.append((r, j, s))
-    table = MaterialTable(
-        lut=mi.UInt32(lut),
-        has_diffuse=mi.Bool([lb.kind == "bounded" and lb.has_diffuse for lb in lobes]),
-        tau=mi.Float([lb.tau for lb in lobes]),
-        dist=s0["dist"], alpha_u=s0["alpha_u"], alpha_v=s0["alpha_v"], eta=s0["eta"],
-        spec=s0["spec"],
-        unbounded_row=mi.Bool([lb.kind == "unbounded" for lb in lobes]),
-        lobes=lobes, names=names, unbounded=unbounded,
-        textured=[(r, s) for r, j, s in textured_slots if j == 0],
-        extended=extended,
-        slots=[_slot_arrays(lobes, tr, i) for tr, i in _SLOT_SPEC[1:]] if extended else [],
-        textured_slots=textured_slots, bumps=bumps, principled=principled,
-    )
-    dr.make_opaque(table.lut, table.has_diffuse, table.tau, table.dist, table.alpha_u,
-                   table.alpha_v, table.eta, table.spec, table.unbounded_row)
-    for s in table.slots:
-        dr.make_opaque(*s.values())
-    return table
-
-# --------------------------------------------------------------------------- per point
 
 class _PMMeta(type):
     """Makes DRJIT_STRUCT resolve the field types of the current variant at access time."""
@@ -798,8 +194,8 @@ class PointMaterialPr(PointMaterialExt, metaclass=_PMPrMeta):
     carry the lobe's geometric factor); kdt: diffuse transmission (``M <= kdt * cos`` on the
     other side); kdw: Disney diffuse Schlick-weight part (``M_diff <= (kd + kdw w(c_up)) c_up``);
     ksh: sheen (``M_sheen <= ksh w(cos_d) c_up``, cos_d: lower bound of wo.H).
-    Slot 2 may be ``_DIST_GTR1`` (clearcoat, Schlick Fresnel of ``R0 = -eta2``
-    when ``eta2 < 0``), the transmission slot ``_DIST_GGX_MIRROR`` (thin transmission).
+    Slot 2 may be ``DIST_GTR1`` (clearcoat, Schlick Fresnel of ``R0 = -eta2``
+    when ``eta2 < 0``), the transmission slot ``DIST_GGX_MIRROR`` (thin transmission).
     """
 
     def __init__(self, fw=None, f0=None, kdt=None, kdw=None, ksh=None, **kw):
@@ -824,13 +220,13 @@ def _g1_over_4cos(dist, au, av, wi, iso=None):
     beck = dr.select(a >= 1.6, 0.25 * dr.rcp(z),
                      (3.535 + 2.181 * a_f) / (1 + 2.276 * a_f + 2.577 * dr.square(a_f))
                      * 0.25 * dr.rsqrt(xy))
-    return dr.select(dist == _DIST_GGX, ggx, beck)
+    return dr.select(dist == DIST_GGX, ggx, beck)
 
 
 def _perturbed_normal(bump, si: mi.SurfaceInteraction3f, m) -> mi.Vector3f:
     """Local perturbed normal of a BumpMap / NormalMap (Mitsuba 3.9's ``frame()``, with
     ``flip_invalid_normals = true``, the default)."""
-    ch = _children(bump)
+    ch = children(bump)
     wi = si.wi
     if bump.class_name() == "NormalMap":
         c = mi.Color3f(ch["normalmap"].eval(si, m))
@@ -875,7 +271,7 @@ def _slot_coeffs(table, arrays, j, row, active, si, wi, iso, trans=False):
             av = dr.select(m, s.alpha_v.texture.eval_1(si, m), av)
         if s.spec.texture is not None:
             spec = dr.select(m, mi.Color3f(s.spec.texture.eval(si, m)) * s.scale, spec)
-    has_s = active & (dist != _DIST_NONE)
+    has_s = active & (dist != DIST_NONE)
     au, av = dr.abs(au), dr.abs(av)
     amin = dr.maximum(dr.minimum(au, av), 1e-7)
     amax = dr.maximum(dr.maximum(au, av), 1e-7)
@@ -905,7 +301,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
     camera direction in the (possibly bump-perturbed) local frame; only ``|wi.z|`` is used, so
     a mirrored ``wi`` (twosided's back) gives the nested BSDF's values.
     """
-    ch = _children(bsdf)
+    ch = children(bsdf)
 
     def f1(name, default=0.0):
         t = ch.get(name)
@@ -941,7 +337,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
 
     def spec_geom(au, av):
         amin, amax = dr.minimum(au, av), dr.maximum(au, av)
-        g = _g1_over_4cos(mi.UInt32(_DIST_GGX), au, av, wi, iso) * (amax / amin) * _SPEC_MARGIN
+        g = _g1_over_4cos(mi.UInt32(DIST_GGX), au, av, wi, iso) * (amax / amin) * _SPEC_MARGIN
         return g, amax
 
     def schlick(weight, r0, eta_it):
@@ -957,7 +353,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
     g, amax = spec_geom(au, av)
     out = dict(ks2=zero3, alpha2=mi.Float(1.0), dist2=mi.UInt32(0), eta2=mi.Float(0.0),
                kdt=zero3, kdw=zero3, ksh=zero3, fw=zero3, f0=zero3, alpha=amax,
-               dist=mi.UInt32(_DIST_GGX))
+               dist=mi.UInt32(DIST_GGX))
     if not thin:
         metallic, st = f1("metallic"), f1("spec_trans")
         if "eta" in ch:
@@ -969,7 +365,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
             eta = 2.0 * dr.rcp(1.0 - dr.sqrt(0.08 * spv)) - 1.0
         w_brdf = (1 - metallic) * (1 - st)
         w_bsdf = dr.abs((1 - metallic) * st)
-        g_t = _g1_over_4cos(mi.UInt32(_DIST_GGX), au, av, wi, iso) * 4.0 \
+        g_t = _g1_over_4cos(mi.UInt32(DIST_GGX), au, av, wi, iso) * 4.0 \
             * (amax / dr.minimum(au, av)) * _SPEC_MARGIN
         kt = dr.sqrt(abc) * w_bsdf * g_t
         if side == "front":
@@ -988,7 +384,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
             g1cc = 2.0 * dr.rcp(1.0 + dr.sqrt(1.0 + 0.0625 * t2))
             out["ks2"] = mi.Color3f(0.25 * dr.abs(cc) * g1cc * _SPEC_MARGIN)
             out["alpha2"] = 0.1 + gloss * (0.001 - 0.1)
-            out["dist2"] = dr.select(cc != 0, mi.UInt32(_DIST_GTR1), mi.UInt32(0))
+            out["dist2"] = dr.select(cc != 0, mi.UInt32(DIST_GTR1), mi.UInt32(0))
             out["eta2"] = dr.select(eta > 1, -0.04, 0.0)
             out["eta_t"] = eta
         else:             # inside: specular reflection (bsdf F_diel) + transmission only
@@ -998,7 +394,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
             out["eta_t"] = dr.rcp(eta)
         out["kt"] = mi.Color3f(kt)
         out["alpha_t"] = amax
-        out["dist_t"] = dr.select(w_bsdf > 0, mi.UInt32(_DIST_GGX), mi.UInt32(0))
+        out["dist_t"] = dr.select(w_bsdf > 0, mi.UInt32(DIST_GGX), mi.UInt32(0))
     else:
         st, eta_t = f1("spec_trans"), f1("eta", 1.5)
         dt = f1("diff_trans") * 0.5
@@ -1016,7 +412,7 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
         gs, amaxs = spec_geom(aus, avs)
         out["kt"] = mi.Color3f(dr.abs(st) * abc * gs)
         out["alpha_t"] = amaxs
-        out["dist_t"] = dr.select(st != 0, mi.UInt32(_DIST_GGX_MIRROR), mi.UInt32(0))
+        out["dist_t"] = dr.select(st != 0, mi.UInt32(DIST_GGX_MIRROR), mi.UInt32(0))
         out["eta_t"] = mi.Float(0.0)
         out["kdt"] = mi.Color3f(dr.abs((1 - st) * dt) * abc * dr.inv_pi)
     out["ks"] = dr.select(ci > 0, out["ks"], 0.0)
@@ -1045,7 +441,7 @@ def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
         arrays0 = dict(dist=table.dist, alpha_u=table.alpha_u, alpha_v=table.alpha_v,
                        eta=table.eta, spec=table.spec)
         ks, amax, dist, eta = _slot_coeffs(table, arrays0, 0, row, active, si, wi, None)
-        k = mi.Color3f(bsdf.eval(_diffuse_ctx(), si, mi.Vector3f(0, 0, sign), has_d))
+        k = mi.Color3f(bsdf.eval(diffuse_context(), si, mi.Vector3f(0, 0, sign), has_d))
         kd = dr.select(has_d, k * tau, 0.0)
         return PointMaterial(kd=mi.Color3f(kd), ks=mi.Color3f(ks), alpha=amax, dist=dist,
                              eta=mi.Float(eta), sign=mi.Float(sign), unbounded=mi.Bool(unb))
@@ -1079,7 +475,7 @@ def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
     ks2, amax2, dist2, eta2 = _slot_coeffs(table, table.slots[0], 1, row, active, si, wi, iso)
     kt, amaxt, distt, etat = _slot_coeffs(table, table.slots[1], 2, row, active, si, wi, iso,
                                           trans=True)
-    k = mi.Color3f(bsdf.eval(_diffuse_ctx(), si, wo_probe, has_d))
+    k = mi.Color3f(bsdf.eval(diffuse_context(), si, wo_probe, has_d))
     if table.bumps:
         k = dr.select(bumped, k * (dr.rcp(_shadow_terminator(n_loc)) * _SPEC_MARGIN), k)
     kd = dr.select(has_d, k * tau, 0.0)
@@ -1127,7 +523,7 @@ def _d_sup(dist, alpha, theta_min):
     u = dr.maximum(u_min, 2 * a2 - 1)
     beck = dr.exp(-u / a2 + 2 * dr.log(1 + u)) * dr.rcp(dr.pi * a2)
     beck = dr.select(u > 1e30, 0.0, beck)
-    return dr.select(dist == _DIST_GGX, ggx, beck)
+    return dr.select(dist == DIST_GGX, ggx, beck)
 
 
 def _gtr1_sup(alpha, theta_min):
@@ -1147,7 +543,7 @@ def _gtr1_sup(alpha, theta_min):
 def has_glossy(table: MaterialTable) -> bool:
     """Whether any material of the table has a glossy (microfacet) lobe or needs the extended
     bound (second lobe, transmission, bump-mapped frame)."""
-    return table.extended or any(getattr(l, "dist", 0) != _DIST_NONE for l in table.lobes)
+    return table.extended or any(getattr(l, "dist", 0) != DIST_NONE for l in table.lobes)
 
 
 def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vector3f,
@@ -1198,7 +594,7 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
     # Fresnel (dielectric, decreasing in cos_d = wo.H): cos_d >= cos(angle(wo, h0) + theta_h)
     ang_d = dr.minimum(_angle(wo, h0) + theta_h + _ANGLE_EPS, 0.5 * dr.pi)
     cos_d = dr.select(okr, dr.maximum(dr.cos(ang_d), 0.0), 0.0)
-    refl = (pm.dist != _DIST_NONE) & (cos_up > 0)
+    refl = (pm.dist != DIST_NONE) & (cos_up > 0)
     d_up = _d_sup(pm.dist, pm.alpha, theta_min)
     f = mi.fresnel(cos_d, dr.select(pm.eta > 0, pm.eta, 1.5))[0]
     f = dr.select(pm.eta > 0, dr.minimum(f * (1 + 1e-4), 1.0), 1.0)
@@ -1214,12 +610,12 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
         f2 = mi.fresnel(cos_d, dr.select(pm.eta2 > 0, pm.eta2, 1.5))[0]
         f2 = dr.select(pm.eta2 > 0, dr.minimum(f2 * (1 + 1e-4), 1.0), 1.0)
         if pr:    # clearcoat: GTR1 (with the cosine), Schlick Fresnel with R0 = -eta2
-            d2 = dr.select(pm.dist2 == _DIST_GTR1,
+            d2 = dr.select(pm.dist2 == DIST_GTR1,
                            _gtr1_sup(pm.alpha2, theta_min) * dr.maximum(cos_up, 0.0), d2)
             f2 = dr.select(pm.eta2 < 0,
                            dr.minimum(-pm.eta2 + (1 + pm.eta2) * _schlick_w(cos_d) * (1 + 1e-4),
                                       1.0), f2)
-        res += dr.select((pm.dist2 != _DIST_NONE) & (cos_up > 0), pm.ks2 * (d2 * f2), 0.0)
+        res += dr.select((pm.dist2 != DIST_NONE) & (cos_up > 0), pm.ks2 * (d2 * f2), 0.0)
         # transmission lobe: light on the other side; generalized half-vector
         # h = wo + eta wi lies in the ball B(wo + eta c, eta r); |wo.m||wi.m| <= 1 and
         # |h| >= max(|s0t| - eta r, |1 - eta|)
@@ -1237,7 +633,7 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
         hmin = dr.maximum(dr.select(okt, ls0t - rt, 0.0), dr.abs(1 - et)) * (1 - 1e-4)
         jac = dr.rcp(dr.square(hmin))
         if not pr:
-            res += dr.select((pm.dist_t != _DIST_NONE) & (cos_dn > 0), pm.kt * (dt * jac), 0.0)
+            res += dr.select((pm.dist_t != DIST_NONE) & (cos_dn > 0), pm.kt * (dt * jac), 0.0)
         else:
             # thin transmission: the reflection lobe of the light cone mirrored at the surface
             cm = cdir - 2 * dr.dot(cdir, ne) * ne
@@ -1246,9 +642,9 @@ def m_upper(pm: PointMaterial, n: mi.Vector3f, wo: mi.Vector3f, bmin_rel: mi.Vec
             okm = ok & (r < ls0m * (1 - 1e-6))
             th_m = dr.asin(dr.clip(r / ls0m, 0.0, 1.0))
             theta_m = dr.select(okm, dr.maximum(_angle(ne, s0m) - th_m - _ANGLE_EPS, 0.0), 0.0)
-            dm = _d_sup(mi.UInt32(_DIST_GGX), pm.alpha_t, theta_m)
-            mirror = pm.dist_t == _DIST_GGX_MIRROR
+            dm = _d_sup(mi.UInt32(DIST_GGX), pm.alpha_t, theta_m)
+            mirror = pm.dist_t == DIST_GGX_MIRROR
             tr = pm.kt * dr.select(mirror, dm, dt * jac)
-            res += dr.select((pm.dist_t != _DIST_NONE) & (cos_dn > 0), tr, 0.0)
+            res += dr.select((pm.dist_t != DIST_NONE) & (cos_dn > 0), tr, 0.0)
             res += pm.kdt * dr.maximum(cos_dn, 0.0)
     return dr.select(pm.unbounded, dr.inf, res)
