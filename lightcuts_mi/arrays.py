@@ -3,7 +3,8 @@
 Dr.Jit maps a NumPy buffer without copying it. A kernel that reads a buffer that is not
 64-byte aligned is generated with ``align 1`` loads, so the kernel's IR (and hash) depend
 on where NumPy happened to allocate: the same big kernel then misses the kernel cache and
-recompiles (0.1-0.3 s each time) from one render to the next. Every host array that enters
+recompiles from one render to the next (what compiling costs: the README's results,
+**Scale**). Every host array that enters
 the cut search goes through :func:`from_numpy`, which copies it into an aligned allocation
 (the copy kernel is tiny, so its two variants are cheap).
 """
