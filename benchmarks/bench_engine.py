@@ -1,0 +1,256 @@
+"""Two commits of the renderer side by side: the engine's speed-up with the same cuts.
+
+    python benchmarks/bench_engine.py --old ba4709d [--new DIR_OR_COMMIT] \
+        [--scene scenes/room.xml] [--res 320x240 1024x768] [--modes none spatial ...] \
+        [--repeats 5] [-o results.json]
+
+``--old`` (and ``--new`` when it is a commit, not a folder) is checked out as a detached
+git worktree under ``$TMPDIR/lightcuts_bench_worktrees/<sha[:12]>`` (reused); ``--new`` defaults
+to this script's own checkout, working tree as it is. Every measurement is a fresh child
+process that imports the package of one checkout (checked by ``lightcuts_mi.__file__``),
+loads the same scene file (this checkout's), renders once untimed (kernel compilation),
+then times one ``mi.render`` (spp 1, seed 0) with a new integrator: VPL generation, tree
+build, camera pass and shading. Rounds alternate the commits (old-new, then new-old) and
+the tables show medians per (commit, mode, resolution).
+
+"The same cuts": both commits get the same VPL parameters; the new one also those of
+``COMPAT`` that restore the old behaviour in the bounded modes (printed; ``--no-compat``
+leaves the new defaults). A commit without ``vpls.emitter_order`` draws its VPLs in the
+order of ``scene.emitters()``, which Mitsuba's parallel loading changes from process to
+process: its child reloads the scene until that order is the new commit's. The tables
+compare node and shadow-ray counts, a hash of the VPL arrays and the images (mean and
+largest relative difference). A mode a commit lacks (the stochastic estimator) is skipped
+for it with a note. Ray tracing's share is shadow rays times the per-ray cost of
+``scene.ray_test``, measured once per resolution in a child of the new commit
+(``bench.shadow_ray_cost``), over the render time and over the shading time.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MODES = {"none": {"coherence": "none"}, "spatial": {"coherence": "spatial"},
+         "sharing": {"coherence": "sharing"}, "reconstruction": {"coherence": "reconstruction"},
+         "stochastic-none": {"coherence": "none", "estimator": "stochastic"},
+         "stochastic-spatial": {"coherence": "spatial", "estimator": "stochastic"}}
+#: the Room's VPLs (bench.SCENE_VPLS); parameter names that ba4709d has too
+VPLS = {"area_vpls": 1024, "env_vpls": 1024, "indirect_vpls": 32000, "indirect_depth": 1,
+        "indirect_clamp": 0.05, "vpl_seed": 0}
+#: new-commit parameters set to the old behaviour in the bounded modes (mode: params)
+COMPAT = {"*": {"error_bound": "node", "max_cut_size": 1000, "fresh_vpls": False},
+          "spatial": {"coarsen_start_cuts": False}}
+STATS = ("time_total_s", "time_vpls_s", "time_prepare_s", "time_camera_s", "time_shading_s",
+         "time_cpu_s", "shadow_rays", "nodes_evaluated", "avg_cut_size", "cut_limited_points",
+         "vpls_total")
+
+
+# ----------------------------------------------------------------------------- child
+def _signature(emitters) -> list:
+    return [[round(float(v), 5) for b in (e.bbox().min, e.bbox().max) for v in b]
+            for e in emitters]
+
+
+def child(job: dict) -> dict:
+    """One measurement in this process (imports the checkout ``job['tree']``)."""
+    sys.path.insert(0, job["tree"])
+    import lightcuts_mi
+    import mitsuba as mi
+    mi.set_variant("llvm_ad_rgb")
+    import drjit as dr
+    import numpy as np
+    import time
+    from lightcuts_mi import vpls as vmod
+    from lightcuts_mi.scene_io import load_scene
+
+    want = os.path.realpath(os.path.join(job["tree"], "lightcuts_mi", "__init__.py"))
+    if os.path.realpath(lightcuts_mi.__file__) != want:
+        raise SystemExit(f"imported {lightcuts_mi.__file__}, expected {want}")
+    out = {"file": lightcuts_mi.__file__}
+    if job["kind"] == "probe":
+        from lightcuts_mi import bench
+        bench.ensure_scene(job["scene"])
+    scene, loads = load_scene(job["scene"], res=tuple(job["res"])), 1
+    if job.get("emitters") and not hasattr(vmod, "emitter_order"):
+        while _signature(scene.emitters()) != job["emitters"] and loads < 200:
+            scene, loads = load_scene(job["scene"], res=tuple(job["res"])), loads + 1
+        out["emitter_order_matched"] = _signature(scene.emitters()) == job["emitters"]
+    out["scene_loads"] = loads
+    make = lambda: mi.load_dict({"type": "lightcuts", **job["params"]})  # noqa: E731
+    if job["kind"] == "probe":
+        from lightcuts_mi.shading import camera_pass
+        integ = make()
+        vs = integ.vpls(scene)
+        cam = camera_pass(scene, scene.sensors()[0], 0, 1, integ.max_delta_depth)
+        lights = max(vs.lights.values(), key=lambda l: l.count)
+        out["t_ray"] = bench.shadow_ray_cost(scene, cam.points[0], lights, job["rays"])
+        out["emitters"] = _signature([scene.emitters()[i] for i in vmod.emitter_order(scene)])
+        return out
+    try:
+        integ = make()
+    except Exception as e:  # an unknown coherence mode
+        return {**out, "skipped": f"{type(e).__name__}: {e}"}
+    for k in ("coherence", "estimator"):
+        if getattr(integ, k, "bounded") != job["params"].get(k, "bounded"):
+            return {**out, "skipped": f"no parameter {k}={job['params'][k]!r}"}
+    mi.render(scene, integrator=integ, spp=1, seed=0)      # warm-up: kernel compilation
+    integ = make()                                         # VPLs and trees again
+    dr.sync_thread()
+    t0, c0 = time.perf_counter(), time.process_time()
+    img = mi.render(scene, integrator=integ, spp=1, seed=0)
+    dr.eval(img)
+    dr.sync_thread()
+    out["wall_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    out.update({k: integ.stats.get(k) for k in STATS})
+    out["clusters"] = integ.stats.get("spatial", {}).get("clusters")
+    img = np.array(img)[..., :3]
+    out["image_mean"] = float(img.mean())
+    np.save(job["prefix"] + ".npy", img)
+    h = hashlib.sha1()
+    for kind, pl in sorted(integ._vpl_cache[1].lights.items()):
+        for k, a in sorted(pl.numpy().items()):
+            h.update(kind.encode() + k.encode() + np.ascontiguousarray(a).tobytes())
+    out["vpl_sha"] = h.hexdigest()[:12]
+    return out
+
+
+# ----------------------------------------------------------------------------- parent
+def git(*args: str) -> str:
+    return subprocess.run(["git", "-C", ROOT, *args], check=True, capture_output=True,
+                          text=True).stdout.strip()
+
+
+def checkout(ref: str) -> tuple[str, str]:
+    """(folder, label) of a folder as it is, or of a worktree of a commit."""
+    if os.path.isdir(ref):
+        return os.path.abspath(ref), os.path.abspath(ref)
+    sha = git("rev-parse", "--verify", ref + "^{commit}")
+    path = os.path.join(tempfile.gettempdir(), "lightcuts_bench_worktrees", sha[:12])
+    if not (os.path.isdir(path) and subprocess.run(
+            ["git", "-C", path, "rev-parse", "HEAD"], capture_output=True,
+            text=True).stdout.strip() == sha):
+        git("worktree", "add", "--detach", "--force", path, sha)
+    return path, sha[:12]
+
+
+def spawn(job: dict) -> dict:
+    env = {**os.environ, "PYTHONPATH": job["tree"]}
+    p = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", json.dumps(job)],
+                       cwd=job["tree"], env=env, capture_output=True, text=True)
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("BENCH_JSON ")]
+    if p.returncode or not lines:
+        raise RuntimeError(f"child failed ({p.returncode}): {job}\n{p.stderr[-3000:]}")
+    return json.loads(lines[-1][len("BENCH_JSON "):])
+
+
+def image_diff(a_path: str, b_path: str) -> tuple[float, float]:
+    """(mean, largest) relative difference of image a against b (per pixel, RGB summed;
+    pixels below 1e-3 of the mean are compared against that floor)."""
+    import numpy as np
+    a, b = np.load(a_path).sum(-1), np.load(b_path).sum(-1)
+    d = np.abs(a - b)
+    return float(d.sum() / max(b.sum(), 1e-30)), float((d / np.maximum(b, 1e-3 * b.mean())).max())
+
+
+def summarize(runs: list[dict], t_ray: float) -> dict:
+    med = lambda k: statistics.median(r[k] for r in runs)  # noqa: E731
+    s = {k: med(k) for k in ("wall_s", "cpu_s", "time_shading_s")}
+    s.update({k: runs[0][k] for k in ("shadow_rays", "nodes_evaluated", "vpl_sha")})
+    s["counts_stable"] = len({(r["shadow_rays"], r["nodes_evaluated"]) for r in runs}) == 1
+    s["ray_share"] = s["shadow_rays"] * t_ray / s["wall_s"]
+    s["ray_share_shading"] = s["shadow_rays"] * t_ray / s["time_shading_s"]
+    return s
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--child", help=argparse.SUPPRESS)
+    p.add_argument("--old", default="ba4709d")
+    p.add_argument("--new", default=ROOT)
+    p.add_argument("--scene", default=os.path.join(ROOT, "scenes", "room.xml"))
+    p.add_argument("--res", nargs="+", default=["320x240", "1024x768"])
+    p.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--ray-cost-rays", type=int, default=1 << 20)
+    p.add_argument("--no-compat", action="store_true", help="the new commit's own defaults")
+    p.add_argument("-o", "--output", help="rows as JSON (or .csv)")
+    args = p.parse_args(argv)
+    if args.child:
+        print("BENCH_JSON " + json.dumps(child(json.loads(args.child))), flush=True)
+        return []
+    sys.path.insert(0, ROOT)
+    from lightcuts_mi.bench import print_rows, write_rows
+
+    trees = {"old": checkout(args.old), "new": checkout(args.new)}
+    scene = os.path.abspath(args.scene)
+    print(f"old {trees['old'][1]} ({trees['old'][0]})\nnew {trees['new'][1]}\nscene {scene}  "
+          f"VPLs {VPLS}\nnew-commit compat: {'off' if args.no_compat else COMPAT}", flush=True)
+    tmp = tempfile.mkdtemp(prefix="bench_engine_")
+    rows: list[dict] = []
+    try:
+        for res in args.res:
+            wh = [int(v) for v in res.lower().split("x")]
+            probe = spawn({"kind": "probe", "tree": trees["new"][0], "scene": scene, "res": wh,
+                           "params": VPLS, "rays": args.ray_cost_rays})
+            print(f"\n{res}: ray_test {probe['t_ray'] * 1e9:.1f} ns/ray; emitter order (new) "
+                  f"{probe['emitters']}", flush=True)
+            runs: dict = {(c, m): [] for c in trees for m in args.modes}
+            for r in range(args.repeats):
+                for i, m in enumerate(args.modes):
+                    for c in (("old", "new") if (r + i) % 2 == 0 else ("new", "old")):
+                        bounded = MODES[m].get("estimator", "bounded") == "bounded"
+                        compat = {} if c == "old" or args.no_compat or not bounded else \
+                            {**COMPAT["*"], **COMPAT.get(MODES[m]["coherence"], {})}
+                        params = {**VPLS, **MODES[m], **compat}
+                        runs[c, m].append(spawn({
+                            "kind": "render", "tree": trees[c][0], "scene": scene, "res": wh,
+                            "params": params, "emitters": probe["emitters"],
+                            "prefix": os.path.join(tmp, f"{res}_{m}_{c}_{r}")}))
+                        got = runs[c, m][-1]
+                        print(f"  round {r} {m:>18} {c}: " + (f"skipped ({got['skipped']})"
+                              if "skipped" in got else f"{got['wall_s']:.3f} s, "
+                              f"loads {got['scene_loads']}"), flush=True)
+            for m in args.modes:
+                ok = {c: [x for x in runs[c, m] if "skipped" not in x] for c in trees}
+                s = {c: summarize(ok[c], probe["t_ray"]) for c in trees if ok[c]}
+                row = {"res": res, "mode": m, **{f"{c}_{k}": v for c in s for k, v in s[c].items()}}
+                if len(s) == 2:
+                    o, n = s["old"], s["new"]
+                    row.update(speedup=o["wall_s"] / n["wall_s"],
+                               speedup_shading=o["time_shading_s"] / n["time_shading_s"],
+                               speedup_cpu=o["cpu_s"] / n["cpu_s"],
+                               same_counts=(o["nodes_evaluated"], o["shadow_rays"]) ==
+                               (n["nodes_evaluated"], n["shadow_rays"]),
+                               same_vpls=o["vpl_sha"] == n["vpl_sha"])
+                    row["img_rel_mean"], row["img_rel_max"] = image_diff(
+                        os.path.join(tmp, f"{res}_{m}_new_0.npy"),
+                        os.path.join(tmp, f"{res}_{m}_old_0.npy"))
+                row["note"] = "; ".join(f"{c}: skipped" for c in trees if not ok[c]) or "-"
+                row["old_order_matched"] = all(x.get("emitter_order_matched", True)
+                                               for x in ok["old"])
+                rows.append(row)
+            here = [r for r in rows if r["res"] == res]
+            print_rows(here, cols=("mode", "old_wall_s", "new_wall_s", "speedup",
+                                   "old_time_shading_s", "new_time_shading_s", "speedup_shading",
+                                   "speedup_cpu", "old_ray_share", "new_ray_share",
+                                   "new_ray_share_shading"), widths={"mode": 18})
+            print_rows(here, cols=("mode", "old_nodes_evaluated", "new_nodes_evaluated",
+                                   "old_shadow_rays", "new_shadow_rays", "same_counts",
+                                   "same_vpls", "img_rel_mean", "img_rel_max", "note"),
+                       widths={"mode": 18})
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if args.output:
+        print("rows:", write_rows(args.output, rows))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
