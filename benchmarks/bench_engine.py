@@ -20,9 +20,13 @@ order of ``scene.emitters()``, which Mitsuba's parallel loading changes from pro
 process: its child reloads the scene until that order is the new commit's. The tables
 compare node and shadow-ray counts, a hash of the VPL arrays and the images (mean and
 largest relative difference). A mode a commit lacks (the stochastic estimator) is skipped
-for it with a note. Ray tracing's share is shadow rays times the per-ray cost of
-``scene.ray_test``, measured once per resolution in a child of the new commit
-(``bench.shadow_ray_cost``), over the render time and over the shading time.
+for it with a note. Ray tracing's share (``ray_share``) is measured: a commit with the
+ray clock renders once more with ``time_rays=true`` (its shadow rays traced in kernels of
+their own, timed) and the share is their time over that render's; the old commit's rays
+are the same ones (equal counts), so their time over its render time is its share.
+``ray_share_est`` beside it is the older estimate, shadow rays times the cost of rays to
+random lights (``bench.shadow_ray_cost``): it overstates the share, those rays are costlier
+than a cut's.
 """
 from __future__ import annotations
 
@@ -109,6 +113,14 @@ def child(job: dict) -> dict:
     dr.sync_thread()
     out["wall_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
     out.update({k: integ.stats.get(k) for k in STATS})
+    try:   # the rays' own time, in one more render with them in kernels of their own
+        clocked = mi.load_dict({"type": "lightcuts", **job["params"], "time_rays": True})
+    except Exception:   # (a commit without the ray clock)
+        clocked = None
+    if clocked is not None:
+        mi.render(scene, integrator=clocked, spp=1, seed=0)
+        out["time_rays_s"] = clocked.stats["time_rays_s"]
+        out["clocked_total_s"] = clocked.stats["time_total_s"]
     out["clusters"] = integ.stats.get("spatial", {}).get("clusters")
     img = np.array(img)[..., :3]
     out["image_mean"] = float(img.mean())
@@ -164,8 +176,10 @@ def summarize(runs: list[dict], t_ray: float) -> dict:
     s = {k: med(k) for k in ("wall_s", "cpu_s", "time_shading_s")}
     s.update({k: runs[0][k] for k in ("shadow_rays", "nodes_evaluated", "vpl_sha")})
     s["counts_stable"] = len({(r["shadow_rays"], r["nodes_evaluated"]) for r in runs}) == 1
-    s["ray_share"] = s["shadow_rays"] * t_ray / s["wall_s"]
-    s["ray_share_shading"] = s["shadow_rays"] * t_ray / s["time_shading_s"]
+    s["ray_share_est"] = s["shadow_rays"] * t_ray / s["wall_s"]
+    if all("time_rays_s" in r for r in runs):
+        s["time_rays_s"] = med("time_rays_s")
+        s["ray_share"] = statistics.median(r["time_rays_s"] / r["clocked_total_s"] for r in runs)
     return s
 
 
@@ -223,6 +237,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 row = {"res": res, "mode": m, **{f"{c}_{k}": v for c in s for k, v in s[c].items()}}
                 if len(s) == 2:
                     o, n = s["old"], s["new"]
+                    if "time_rays_s" in n and "time_rays_s" not in o:   # the same rays
+                        row["old_ray_share"] = n["time_rays_s"] / o["wall_s"]
                     row.update(speedup=o["wall_s"] / n["wall_s"],
                                speedup_shading=o["time_shading_s"] / n["time_shading_s"],
                                speedup_cpu=o["cpu_s"] / n["cpu_s"],
@@ -240,7 +256,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             print_rows(here, cols=("mode", "old_wall_s", "new_wall_s", "speedup",
                                    "old_time_shading_s", "new_time_shading_s", "speedup_shading",
                                    "speedup_cpu", "old_ray_share", "new_ray_share",
-                                   "new_ray_share_shading"), widths={"mode": 18})
+                                   "new_ray_share_est"), widths={"mode": 18})
             print_rows(here, cols=("mode", "old_nodes_evaluated", "new_nodes_evaluated",
                                    "old_shadow_rays", "new_shadow_rays", "same_counts",
                                    "same_vpls", "img_rel_mean", "img_rel_max", "note"),

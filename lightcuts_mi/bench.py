@@ -200,11 +200,15 @@ def vpl_params(args) -> dict:
 # ----------------------------------------------------------------------------- measurements
 
 def shadow_ray_cost(scene: "mi.Scene", pts, lights, n: int = 1 << 20) -> float:
-    """Seconds per shadow ray (``scene.ray_test``) from these points to random lights."""
+    """Seconds per shadow ray (``scene.ray_test``) from these points to random lights.
+
+    The rays are ordered by point, as the cut search's entries are (a point's entries are
+    adjacent in its wavefront): rays in random order cost about twice as much per ray
+    (Embree traces them in packets, and a packet of neighbouring origins is coherent)."""
     from .shading import light_terms
 
     rng = np.random.default_rng(1)
-    pidx = mi.UInt32(rng.integers(0, pts.count, n).astype(np.uint32))
+    pidx = mi.UInt32(np.sort(rng.integers(0, pts.count, n)).astype(np.uint32))
     j = mi.UInt32(rng.integers(0, lights.count, n).astype(np.uint32))
     _, ray, active = light_terms(pts, pidx, lights, j)
     dr.eval(ray, active)

@@ -69,7 +69,7 @@ import numpy as np
 from .cutsearch import CutResult, CutSearch, SearchPolicy, over_cut
 from .arrays import from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
 from .bounds import dist2_to_box
-from .shading import ShadingPoints, light_terms
+from .shading import ShadingPoints, light_terms, occluded
 from .strategy import CoherenceStrategy
 
 MODES = ("none", "spatial")
@@ -80,7 +80,7 @@ class SpatialOptions:
     grid_k: int = 0               #: 0: derived from the covered pixels
     grid_density: float = 8.0     #: pixels per cell edge in the default k
     normal_cone_deg: float = 30.0
-    adjust_visibility: bool = False  #: measured slower on every scene tried (module doc)
+    adjust_visibility: bool = False  #: slower on every scene tried (README: the adjustments)
     adjust_geometry: bool = False
     common_cut_relax: float = 1.0  #: threshold multiplier of the common-cut search
     coarsen: bool = True           #: members merge start-cut siblings their bounds allow
@@ -262,7 +262,8 @@ class CommonCutAdjustments(SearchPolicy):
 
     def visible(self, tree, point, j, unseen):
         _, ray, act = light_terms(self.probe, point, tree.lights, j, unseen)
-        return act & ~self.search.scene.ray_test(ray, act), mi.UInt32(act)
+        s = self.search
+        return act & ~occluded(s.scene, ray, act, s.ray_clock), mi.UInt32(act)
 
 
 class SpatialCoherence(CoherenceStrategy):

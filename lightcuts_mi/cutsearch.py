@@ -33,7 +33,7 @@ from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, 
 from .bounds import cos_cone_box
 from .bounds import box_cos_bound, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
-from .shading import ShadingPoints, exact_sum, light_terms
+from .shading import RayClock, ShadingPoints, exact_sum, light_terms, occluded
 from .vpls import PointLights
 
 
@@ -210,6 +210,8 @@ class CutSearch:
         #: False: no shadow rays, every representative counts as visible (the cuts of the
         #: stochastic estimator, which traces its own rays, are chosen so)
         self.visibility = visibility
+        #: if set, every shadow ray of the searches is timed into it (:class:`RayClock`)
+        self.ray_clock: RayClock | None = None
 
     # ---------------------------------------------------------------- pieces
     def point_data(self, pts: ShadingPoints) -> dict:
@@ -300,13 +302,13 @@ class CutSearch:
         j = dr.gather(mi.UInt32, tree.rep, node)
         mg, ray, act = light_terms(pts, point, tree.lights, j, need)
         if self.visibility:
-            occluded = self.scene.ray_test(ray, act)
+            hidden = occluded(self.scene, ray, act, self.ray_clock)
             traced = mi.UInt32(act)
         else:
-            occluded, traced = mi.Bool(False), dr.zeros(mi.UInt32, dr.width(point))
-        vis = act & ~occluded
+            hidden, traced = mi.Bool(False), dr.zeros(mi.UInt32, dr.width(point))
+        vis = act & ~hidden
         if policy is not None and policy.adjusts_visibility:
-            seen, t = policy.visible(tree, point, j, act & occluded)
+            seen, t = policy.visible(tree, point, j, act & hidden)
             vis |= seen
             traced += t
         mgv = dr.select(vis, mg, 0.0)
@@ -593,7 +595,7 @@ class CutSearch:
         if not dr.width(idx):
             return
         L, r = exact_sum(self.scene, [t.lights for t in self.trees.values()], pts.take(idx),
-                         self.MAX_LANES)
+                         self.MAX_LANES, self.ray_clock)
         scatter(radiance, L, idx)
         scatter(bound, 0.0, idx)
         scatter(rays, dr.gather(mi.UInt32, rays, idx) + r, idx)

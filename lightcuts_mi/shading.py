@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import time
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -74,6 +76,9 @@ class CameraPass:
     height: int
     spp: int
     weights: "mi.Float64" = None   #: per pixel, the sum of the filter weights of its samples
+    #: per pixel, the filter weights of the samples whose camera ray hit the scene (or saw
+    #: an environment emitter that is not hidden): the film's alpha, as Mitsuba's ``path``
+    alpha: "mi.Float64" = None
 
     def of_sample(self, s: int) -> "CameraPass":
         """The points of sample ``s`` of every pixel (one pass of a progressive render;
@@ -155,6 +160,7 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     emitted = dr.zeros(mi.Float64, w * h * 3)   # (double: see integrators/base.py)
     weights = dr.zeros(mi.Float64, w * h)
     splat.add(weights, 1, [mi.Float(1.0)], pos)
+    alpha = dr.zeros(mi.Float64, w * h)
     ctx_delta = mi.BSDFContext()
     ctx_delta.type_mask = mi.BSDFFlags.Delta
     points = []
@@ -164,6 +170,9 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
             le = throughput * mi.Color3f(si.emitter(scene, active).eval(si, active))
             splat.add(emitted, 3, [le.x, le.y, le.z], pos, active)
         valid = active & si.is_valid()
+        if depth == 0:
+            seen = valid | (emitters and scene.environment() is not None)
+            splat.add(alpha, 1, [mi.Float(1.0)], pos, seen)
         bsdf = si.bsdf(ray)
         flags = bsdf.flags()
         lit = valid & mi.has_flag(flags, mi.BSDFFlags.Smooth)
@@ -182,8 +191,8 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         active &= dr.max(throughput) > 0
         ray = si.spawn_ray(si.to_world(bs.wo))
         dr.eval(ray, throughput, active, emitted)
-    dr.eval(emitted, weights)
-    return CameraPass(points, emitted, w, h, spp, weights)
+    dr.eval(emitted, weights, alpha)
+    return CameraPass(points, emitted, w, h, spp, weights, alpha)
 
 
 def accumulate(target: "mi.Float64", pts: ShadingPoints, radiance: "mi.Color3f",
@@ -193,7 +202,35 @@ def accumulate(target: "mi.Float64", pts: ShadingPoints, radiance: "mi.Color3f",
     splat.add(target, 3, [v.x, v.y, v.z], pts.pos)
 
 
-def exact_sum(scene: "mi.Scene", lights: list, pts: ShadingPoints, max_lanes: int):
+class RayClock:
+    """Time spent tracing shadow rays, measured (a profiling aid for the benchmarks): with
+    a clock, :func:`occluded` traces its rays in a kernel of their own, between two
+    syncs, so that the time of ``scene.ray_test`` alone is known. That splits a fused
+    kernel in two (the rays are stored), so a clocked render is a little slower."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self.rays = 0
+
+
+def occluded(scene: "mi.Scene", ray: "mi.Ray3f", active, clock: RayClock | None = None):
+    """``scene.ray_test(ray, active)``, every shadow ray of the renderer; timed into
+    ``clock`` if one is given (:class:`RayClock`)."""
+    if clock is None:
+        return scene.ray_test(ray, active)
+    dr.eval(ray, active)
+    dr.sync_thread()
+    t0 = time.perf_counter()
+    out = scene.ray_test(ray, active)
+    dr.eval(out)
+    dr.sync_thread()
+    clock.seconds += time.perf_counter() - t0
+    clock.rays += int(dr.count(active)[0]) if dr.width(active) else 0
+    return out
+
+
+def exact_sum(scene: "mi.Scene", lights: list, pts: ShadingPoints, max_lanes: int,
+              clock: RayClock | None = None):
     """The exact sum over every light in ``lights`` (a list of :class:`PointLights`) at each
     point of ``pts``: ``sum_j M_j G_j V_j I_j``, one shadow ray per (point, light) pair, in
     kernels of at most ``max_lanes`` pairs. Returns the radiance (Color3f per point) and
@@ -212,7 +249,7 @@ def exact_sum(scene: "mi.Scene", lights: list, pts: ShadingPoints, max_lanes: in
             pidx = k // c
             j = dr.opaque(mi.UInt32, j0) + k % c  # opaque: one kernel for all chunks
             mg, ray, active = light_terms(pts, pidx, pl, j)
-            visible = active & ~scene.ray_test(ray, active)
+            visible = active & ~occluded(scene, ray, active, clock)
             L = dr.select(visible, mg * dr.gather(mi.Color3f, pl.intensity, j), 0.0)
             total += dr.block_reduce(dr.ReduceOp.Add, L, c)
             rays += dr.block_reduce(dr.ReduceOp.Add, mi.UInt32(active), c)

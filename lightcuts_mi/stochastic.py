@@ -39,7 +39,7 @@ import numpy as np
 
 from .arrays import from_numpy, scatter_add, u32, vec3
 from .cutsearch import _add3
-from .shading import ShadingPoints, light_terms
+from .shading import ShadingPoints, light_terms, occluded
 from .vpls import SOURCE_DIRECT, PointLights
 
 #: emitters whose box diagonal is at most this share of the scene's diagonal are sampled
@@ -133,7 +133,7 @@ class StochasticEstimator:
             mask = self.standins.get(kind)
             standin = dr.gather(mi.Bool, mask, light) if mask is not None else mi.Bool(False)
             mg, ray, active = light_terms(pts, point, tree.lights, light, ~standin)
-            visible = active & ~self.scene.ray_test(ray, active)
+            visible = active & ~occluded(self.scene, ray, active, s.ray_clock)
             L = dr.select(visible, mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf, 0.0)
             _add3(total, L, point)
             scatter_add(rays, mi.UInt32(active), point)
@@ -166,7 +166,8 @@ class StochasticEstimator:
         bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt)
         M = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), active))
         active &= dr.max(M) > 0
-        visible = active & ~self.scene.ray_test(si.spawn_ray_to(ds.p), active)
+        visible = active & ~occluded(self.scene, si.spawn_ray_to(ds.p), active,
+                                     self.search.ray_clock)
         return dr.select(visible, M * mi.Color3f(spec) / p_light, 0.0), active
 
     def descend(self, tree, pdata: dict, point, node, seed, key):

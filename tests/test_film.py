@@ -91,3 +91,24 @@ def test_luminance_film_develops_the_rgb_samples():
     assert lum.shape == (30, 40, 1)
     y = rgb @ np.array([0.212671, 0.715160, 0.072169])
     assert np.allclose(lum[..., 0], y, rtol=1e-3, atol=1e-6)
+
+
+def test_rgba_alpha_is_the_coverage_as_in_path():
+    """An rgba film's alpha is the share of a pixel's (filtered) samples whose camera ray
+    hit the scene: 0 where the camera sees the sky, 1 on the floor, as Mitsuba's path."""
+    film = {"type": "hdrfilm", "width": 40, "height": 30, "pixel_format": "rgba",
+            "rfilter": {"type": "box"}}
+    T = mi.ScalarTransform4f
+    scene = mi.load_dict({
+        "type": "scene",
+        "sensor": {"type": "perspective", "fov": 45, "film": film,
+                   "to_world": T().look_at(origin=[0, 1.2, 3.5], target=[0, 0.3, 0], up=[0, 1, 0])},
+        "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(3)},
+        "lamp": {"type": "point", "position": [0, 2, 0], "intensity": {"type": "rgb", "value": 5}},
+    })
+    lc = _render(scene, EXACT)
+    path = _render(scene, {"type": "path", "max_depth": 2}, spp=64)
+    assert lc.shape[2] == 4 and path.shape[2] == 4
+    a, ap = lc[..., 3], path[..., 3]
+    assert (a == 0).mean() > 0.1 and (a == 1).mean() > 0.3      # sky and floor both seen
+    assert np.abs(a - ap).mean() < 0.01, np.abs(a - ap).mean()

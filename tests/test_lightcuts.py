@@ -171,3 +171,16 @@ def test_unknown_error_bound_lists_the_accepted_values():
         mi.load_dict({"type": "lightcuts", "error_bound": "pixel"})
     with pytest.raises(Exception, match="error_bound.*reconstruction"):
         mi.load_dict({"type": "lightcuts", "error_bound": "total", "coherence": "reconstruction"})
+
+
+def test_time_rays_measures_the_rays_alone_and_changes_nothing():
+    """``time_rays``: the shadow rays' own time is a part of the shading time, and the image
+    and counters are those of the render without the clock."""
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(24, 18))
+    a = mi.load_dict({"type": "lightcuts", "area_vpls": 256})
+    b = mi.load_dict({"type": "lightcuts", "area_vpls": 256, "time_rays": True})
+    ia, ib = (np.array(mi.render(scene, integrator=i, spp=1, seed=0)) for i in (a, b))
+    assert np.array_equal(ia, ib)
+    assert a.stats["shadow_rays"] == b.stats["shadow_rays"] > 0
+    assert "time_rays_s" not in a.stats
+    assert 0 < b.stats["time_rays_s"] < b.stats["time_shading_s"]

@@ -126,9 +126,11 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         # from run to run, and float32 sums would differ in their last bits
                         image = dr.zeros(mi.Float64, group_cam.width * group_cam.height * 3)
                         weights = dr.zeros(mi.Float64, group_cam.width * group_cam.height)
+                        alpha = dr.zeros(mi.Float64, group_cam.width * group_cam.height)
                         splat = Splat(sensor.film(), group_cam.width, group_cam.height)
                         self.begin_render(group_cam.width, group_cam.height, int(spp))
                     weights += group_cam.weights
+                    alpha += group_cam.alpha
                     if not self.hide_emitters:
                         image += group_cam.emitted
                 cam = group_cam.of_sample(p % group)
@@ -149,7 +151,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                 self.end_pass()
                 n_points += done
                 times["time_shading_s"] += _now() - ts
-            dr.eval(image, weights)
+            dr.eval(image, weights, alpha)
         self.stats.update({
             "integrator": self.PLUGIN_NAME,
             "width": cam.width, "height": cam.height, "spp": int(spp),
@@ -165,12 +167,14 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "time_cpu_s": time.process_time() - c0,
         })
         self.end_shading()
-        return self._develop(sensor.film(), image, weights, cam.width, cam.height, develop)
+        return self._develop(sensor.film(), image, weights, alpha, cam.width, cam.height,
+                             develop)
 
-    def _develop(self, film: "mi.Film", image, weights, width: int, height: int,
+    def _develop(self, film: "mi.Film", image, weights, alpha, width: int, height: int,
                  develop: bool) -> "mi.TensorXf":
         """The filtered sums into one image block of ``film`` (channels: RGB, alpha where
-        the film has one, the weight, then the AOVs), and the developed film."""
+        the film has one, the weight, then the AOVs), and the developed film. ``alpha``:
+        the filtered coverage (:attr:`~lightcuts_mi.shading.CameraPass.alpha`)."""
         aovs = self.aov_names()
         n = film.prepare(aovs)
         base = n - len(aovs)           # R, G, B[, A], W
@@ -182,7 +186,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         w = mi.Float(weights)
         chans = [mi.Float(dr.gather(mi.Float64, image, px * 3 + c)) for c in range(3)]
         if base == 5:
-            chans.append(w)            # alpha: every sample covers the pixel
+            chans.append(mi.Float(alpha))
         chans.append(w)
         for v in self.aov_values(width, height):
             chans.append(mi.Float(v) * w)

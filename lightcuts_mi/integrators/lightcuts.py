@@ -39,7 +39,7 @@ from ..image_blocks import ImageCoherenceOptions
 from ..reconstruction import ReconstructionCoherence
 from ..sharing import CutSharingCoherence
 from ..lighttree import build_light_tree, widen_leaves
-from ..shading import ShadingPoints
+from ..shading import RayClock, ShadingPoints
 from ..stochastic import StochasticEstimator, emitter_boxes, emitter_lights
 from ..strategy import CoherenceStrategy
 from ..vpls import VPLSet
@@ -115,6 +115,9 @@ SCHEMA = Schema(
           "(``sample_direction``, as ``path`` does): direct light converges to the emitters' "
           "own integral without the near-field 1/d^2 of point lights"),
     VPL_PARAMS, RENDER_PARAMS,
+    Param("time_rays", bool, False, "profiling: time the shadow rays alone (statistic "
+          "``time_rays_s``, the ray-tracing share of the render); it splits the evaluation "
+          "kernels, so the render is a little slower"),
     Param("aovs", bool, False, "per-pixel cut size, shadow rays and nodes evaluated (means "
           "over the pixel's samples) as film channels ``cut_size``, ``shadow_rays``, "
           "``nodes`` after the RGB ones (``mi.render`` returns them, as with Mitsuba's "
@@ -149,6 +152,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.estimator = v["estimator"]
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
+        self.time_rays = v["time_rays"]
         if self.estimator == "stochastic" and self.coherence not in ("none", "spatial",
                                                                      "sharing"):
             raise ValueError(f"parameter 'coherence': {self.coherence!r} is not available with "
@@ -195,6 +199,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
                                 self.cut_size if stochastic else self.max_cut_size,
                                 self.error_bound, visibility=not stochastic)
+        self.search.ray_clock = self._ray_clock
         sampler = StochasticEstimator(self.search, scene, self.standins) if stochastic else None
         key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) & 0xFFFFFFFF
         batch = self.points_per_batch(vpls)
@@ -223,6 +228,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             if self.keep_aovs else None
         self._shape = (height, width, spp)
         self._counters = new_counters()   # the passes' search counters, summed
+        self._ray_clock = RayClock() if self.time_rays else None
         self._strategy_stats = {}
 
     def end_pass(self) -> None:
@@ -273,6 +279,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "unbounded_points": c["unbounded_points"],
             "exact_points": c["exact_points"],
         })
+        if self._ray_clock is not None:
+            self.stats["time_rays_s"] = self._ray_clock.seconds
         if self._strategy_stats:   # (none has no statistics of its own)
             self.stats[self.coherence] = self.strategy.summary(dict(self._strategy_stats))
         stochastic = self.estimator == "stochastic"   # (its cuts are capped by design)
