@@ -22,8 +22,9 @@ compare node and shadow-ray counts, a hash of the VPL arrays and the images (mea
 largest relative difference). A mode a commit lacks (the stochastic estimator) is skipped
 for it with a note. Ray tracing's share (``ray_share``) is measured: a commit with the
 ray clock renders once more with ``time_rays=true`` (its shadow rays traced in kernels of
-their own, timed) and the share is their time over that render's; the old commit's rays
-are the same ones (equal counts), so their time over its render time is its share.
+their own, timed), and the share is their time over the (unclocked) render time; the old
+commit traces the same rays (equal counts), so their time over its render time is its
+share.
 ``ray_share_est`` beside it is the older estimate, shadow rays times the cost of rays to
 random lights (``bench.shadow_ray_cost``): it overstates the share, those rays are costlier
 than a cut's.
@@ -179,7 +180,8 @@ def summarize(runs: list[dict], t_ray: float) -> dict:
     s["ray_share_est"] = s["shadow_rays"] * t_ray / s["wall_s"]
     if all("time_rays_s" in r for r in runs):
         s["time_rays_s"] = med("time_rays_s")
-        s["ray_share"] = statistics.median(r["time_rays_s"] / r["clocked_total_s"] for r in runs)
+        # (over the unclocked render's time: the clock itself splits kernels and syncs)
+        s["ray_share"] = s["time_rays_s"] / s["wall_s"]
     return s
 
 
