@@ -203,8 +203,10 @@ def shadow_ray_cost(scene: "mi.Scene", pts, lights, n: int = 1 << 20) -> float:
     """Seconds per shadow ray (``scene.ray_test``) from these points to random lights.
 
     The rays are ordered by point, as the cut search's entries are (a point's entries are
-    adjacent in its wavefront): rays in random order cost about twice as much per ray
-    (Embree traces them in packets, and a packet of neighbouring origins is coherent)."""
+    adjacent in its wavefront; Embree traces rays in packets, and neighbouring origins make
+    a packet more coherent). Rays to random lights still cost more than a cut's, whose
+    lights are mostly near clusters: the measured share of the integrators' ``time_rays``
+    (README: one engine) is the one to quote."""
     from .shading import light_terms
 
     rng = np.random.default_rng(1)

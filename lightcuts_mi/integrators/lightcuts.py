@@ -153,6 +153,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
         self.time_rays = v["time_rays"]
+        self._ray_clock = None     #: a RayClock per render with time_rays (begin_render)
         if self.estimator == "stochastic" and self.coherence not in ("none", "spatial",
                                                                      "sharing"):
             raise ValueError(f"parameter 'coherence': {self.coherence!r} is not available with "
