@@ -32,9 +32,9 @@
        farthest from the representative sees, but the representative does not, counts as
        visible in the representative's totals (likewise ``common_cut_relax`` > 1).
     4. **Members** (with adjustments, the representative too) start their own search from
-       the common cut of their cluster and refine with their own bounds (a second
-       wavefront, over batches that hold members only), so every point keeps the lightcut
-       error guarantee.
+       the common cut of their cluster and refine with their own bounds (a second search
+       of the same engine, over batches that hold members only), so every point keeps the
+       lightcut error guarantee.
 
     Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
     points; nodes and rays of the representatives' searches (``rep_*``), the singletons'

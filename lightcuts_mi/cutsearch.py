@@ -20,6 +20,11 @@ bounds are refined (the largest power-of-two classes of bounds that fit), as a
 priority queue would.
 
 Errors and totals are compared on the mean of the RGB channels.
+
+This is the one cut engine: what a coherence mode changes (start cuts, entries accepted
+without evaluation, adjusted bounds and visibility, the threshold, the final check) is a
+:class:`SearchPolicy` or an argument of :meth:`CutSearch.search`, never another loop; a
+search's counters come back in its :class:`CutResult`.
 """
 from __future__ import annotations
 
