@@ -195,7 +195,7 @@ class SearchPolicy:
 class CutSearch:
     """Lightcut search over a set of light trees (one per kind) for batches of points."""
 
-    MAX_LANES = 1 << 23  #: entries evaluated by one kernel at most (~0.35 GB of entries)
+    MAX_LANES = 1 << 22  #: entries evaluated by one kernel at most
 
     ERROR_BOUNDS = ("node", "total")
     MIN_SCALE = 1e-6  #: lowest node threshold (relative) of error_bound="total"
