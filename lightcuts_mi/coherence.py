@@ -312,7 +312,8 @@ class SpatialCoherence(CoherenceStrategy):
 
     @staticmethod
     def summary(stats: dict) -> dict:
-        return {**stats, "points_per_cluster": stats["clustered_points"] / max(stats["clusters"], 1)}
+        return {**stats,
+                "points_per_cluster": stats["clustered_points"] / max(stats["clusters"], 1)}
 
     def _order(self, pts: ShadingPoints) -> ShadingPoints:
         """Cluster ``pts``, sort them by cluster and run the searches from the roots: the
@@ -369,7 +370,7 @@ class SpatialCoherence(CoherenceStrategy):
                 self._rep_share(res, m.size, r.size)
             else:
                 st["rep_nodes"] += res.counters["nodes_evaluated"]
-                st["rep_rays"] += res.counters["shadow_rays"] if not exact else 0
+                st["rep_rays"] += res.counters["shadow_rays"]   # (0 for stochastic cuts)
             for k, e in res.cuts.items():   # the representatives' cuts only
                 if not e.count:
                     continue

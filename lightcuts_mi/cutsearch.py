@@ -35,8 +35,7 @@ import mitsuba as mi
 import numpy as np
 
 from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, vec3
-from .bounds import cos_cone_box
-from .bounds import box_cos_bound, g_upper, has_glossy, m_upper, point_material
+from .bounds import box_cos_bound, cos_cone_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import RayClock, ShadingPoints, exact_sum, light_terms, occluded
 from .vpls import PointLights

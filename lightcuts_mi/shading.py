@@ -15,9 +15,8 @@ delta continuations.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import time
+from dataclasses import dataclass
 
 import drjit as dr
 import mitsuba as mi
@@ -210,7 +209,6 @@ class RayClock:
 
     def __init__(self):
         self.seconds = 0.0
-        self.rays = 0
 
 
 def occluded(scene: "mi.Scene", ray: "mi.Ray3f", active, clock: RayClock | None = None):
@@ -225,7 +223,6 @@ def occluded(scene: "mi.Scene", ray: "mi.Ray3f", active, clock: RayClock | None 
     dr.eval(out)
     dr.sync_thread()
     clock.seconds += time.perf_counter() - t0
-    clock.rays += int(dr.count(active)[0]) if dr.width(active) else 0
     return out
 
 
