@@ -40,7 +40,7 @@ import numpy as np
 from .arrays import from_numpy, scatter_add, u32, vec3
 from .cutsearch import _add3
 from .shading import ShadingPoints, light_terms, occluded
-from .vpls import SOURCE_DIRECT, PointLights
+from .vpls import SOURCE_DIRECT, PointLights, SceneEmitters
 
 #: emitters whose box diagonal is at most this share of the scene's diagonal are sampled
 #: by themselves at the leaves (larger ones keep their VPLs: their leaves' small boxes and
@@ -48,22 +48,12 @@ from .vpls import SOURCE_DIRECT, PointLights
 EMITTER_LEAF_SIZE = 0.125
 
 
-def emitter_boxes(scene: "mi.Scene", scene_diag: float) -> tuple:
-    """The box of every emitter of ``scene`` with a shape (lo, hi: (E,3)) and whether it is
-    small enough to be a leaf of its own (diagonal at most ``EMITTER_LEAF_SIZE`` of the
-    scene's). Once per scene: it does not change between passes."""
-    emitters = scene.emitters()
-    E = len(emitters)
-    lo = np.zeros((E, 3), np.float32)
-    hi = np.zeros((E, 3), np.float32)
-    small = np.zeros(E, bool)
-    for i, e in enumerate(emitters):
-        if e.get_shape() is None:
-            continue
-        bb = e.bbox()
-        lo[i], hi[i] = np.array(bb.min, np.float32), np.array(bb.max, np.float32)
-        small[i] = np.linalg.norm(hi[i] - lo[i]) <= EMITTER_LEAF_SIZE * scene_diag
-    return lo, hi, small
+def emitter_boxes(emitters: "SceneEmitters", scene_diag: float) -> tuple:
+    """The box of every emitter with a shape (lo, hi: (E,3), by index into
+    ``scene.emitters()``) and whether it is small enough to be a leaf of its own (diagonal
+    at most ``EMITTER_LEAF_SIZE`` of the scene's)."""
+    lo, hi = emitters.lo, emitters.hi
+    return lo, hi, np.linalg.norm(hi - lo, axis=1) <= EMITTER_LEAF_SIZE * scene_diag
 
 
 def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
@@ -114,7 +104,11 @@ class StochasticEstimator:
 
     def estimate(self, pts: ShadingPoints, cuts: dict, key: int) -> tuple:
         """``cuts``: kind -> (point, node) entries (each point's cut). Returns the radiance
-        (Color3f per point), the shadow rays per point (UInt32) and the cut size per point."""
+        (Color3f per point), the shadow rays per point (UInt32) and the cut size per point.
+
+        One kernel per light kind: for every entry the descent to a light (a symbolic
+        loop), the light's sample (a VPL's ``M G I``, or the emitter's own direction for a
+        leaf that stands for its emitter), its one shadow ray and the sums per point."""
         s = self.search
         P = pts.count
         total = dr.zeros(mi.Color3d, P)
@@ -133,65 +127,59 @@ class StochasticEstimator:
             mask = self.standins.get(kind)
             standin = dr.gather(mi.Bool, mask, light) if mask is not None else mi.Bool(False)
             mg, ray, active = light_terms(pts, point, tree.lights, light, ~standin)
+            L = mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf
+            if mask is not None:
+                # the leaves that stand for their emitter: M L_e / (p_light p_e) of a
+                # direction the emitter draws; either way one shadow ray per entry
+                Le, ray_e, active_e = self._emitter_sample(pts, tree.lights, point, light, pdf,
+                                                           seed, k, standin)
+                L = dr.select(standin, Le, L)
+                ray = dr.select(standin, ray_e, ray)
+                active = dr.select(standin, active_e, active)
             visible = active & ~occluded(self.scene, ray, active, s.ray_clock)
-            L = dr.select(visible, mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf, 0.0)
-            _add3(total, L, point)
+            _add3(total, dr.select(visible, L, 0.0), point)
             scatter_add(rays, mi.UInt32(active), point)
             scatter_add(size, 1, point)
             dr.eval(total, rays, size)
-            idx = dr.compress(standin) if mask is not None else None
-            if idx is not None and dr.width(idx):
-                pt = dr.gather(mi.UInt32, point, idx)
-                l = dr.gather(mi.UInt32, light, idx)
-                L, active = self._emitter_sample(pts, tree.lights, pt, l,
-                                                 dr.gather(mi.Float, pdf, idx),
-                                                 dr.gather(mi.UInt32, seed, idx), k)
-                _add3(total, L, pt)
-                scatter_add(rays, mi.UInt32(active), pt)
-                dr.eval(total, rays)
         return mi.Color3f(total), rays, size
 
     def _emitter_sample(self, pts: ShadingPoints, lights: PointLights, pt, light, p_light,
-                        seed, key):
-        """Per entry, ``M L_e V / (p_light p_e)`` of a direction drawn by the emitter of its
+                        seed, key, active):
+        """Per entry, ``M L_e / (p_light p_e)`` of a direction drawn by the emitter of its
         light (Mitsuba's ``sample_direction``, density ``p_e``), the light drawn with
-        probability ``p_light``; and whether a ray was traced."""
-        si = dr.gather(mi.SurfaceInteraction3f, pts.si, pt)
+        probability ``p_light``; its shadow ray, and whether the ray is to be traced."""
+        si = dr.gather(mi.SurfaceInteraction3f, pts.si, pt, active)
         emitter = dr.gather(mi.EmitterPtr, self.scene.emitters_dr(),
-                            dr.gather(mi.UInt32, lights.emitter, light))
+                            dr.gather(mi.UInt32, lights.emitter, light, active), active)
         u = mi.Point2f(mi.sample_tea_float32(seed, key ^ 0x5BD1E995),
                        mi.sample_tea_float32(seed, key ^ 0x27D4EB2F))
-        ds, spec = emitter.sample_direction(si, u, True)     # spec = L_e / p_e
-        active = (ds.pdf > 0) & (dr.max(mi.Color3f(spec)) > 0)
-        bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt)
+        ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
+        active = mi.Bool(active) & (ds.pdf > 0) & (dr.max(mi.Color3f(spec)) > 0)
+        bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt, active)
         M = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), active))
         active &= dr.max(M) > 0
-        visible = active & ~occluded(self.scene, si.spawn_ray_to(ds.p), active,
-                                     self.search.ray_clock)
-        return dr.select(visible, M * mi.Color3f(spec) / p_light, 0.0), active
+        return M * mi.Color3f(spec) / p_light, si.spawn_ray_to(ds.p), active
 
     def descend(self, tree, pdata: dict, point, node, seed, key):
-        """A light below each entry's node and its probability (see the module doc)."""
+        """A light below each entry's node and its probability (see the module doc): one
+        symbolic loop over the levels, the walk of every entry in one kernel."""
         s = self.search
-        cur = mi.UInt32(node)
-        pdf = dr.full(mi.Float, 1.0, dr.width(node))
-        idx = dr.compress(cur >= tree.n_lights)       # the entries at inner nodes
-        level = 0
-        while dr.width(idx):
-            pt, at = dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, cur, idx)
-            left = dr.gather(mi.UInt32, tree.left, at)
-            right = dr.gather(mi.UInt32, tree.right, at)
-            wl = s.importance(tree, pdata, pt, left)
-            wr = s.importance(tree, pdata, pt, right)
+        n_lights = dr.opaque(mi.UInt32, tree.n_lights)   # (a literal: a kernel per tree)
+
+        def step(cur, pdf, level):
+            left = dr.gather(mi.UInt32, tree.left, cur)
+            right = dr.gather(mi.UInt32, tree.right, cur)
+            wl = s.importance(tree, pdata, point, left)
+            wr = s.importance(tree, pdata, point, right)
             # both 0: neither child can contribute, either will do
             pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
-            u = mi.sample_tea_float32(dr.gather(mi.UInt32, seed, idx),
-                                      key + dr.opaque(mi.UInt32, (level * 0x632BE5AB) & 0xFFFFFFFF))
-            go_left = u < pl
-            dr.scatter(cur, dr.select(go_left, left, right), idx)
-            dr.scatter(pdf, dr.gather(mi.Float, pdf, idx) * dr.select(go_left, pl, 1 - pl), idx)
-            dr.eval(cur, pdf)
-            idx = dr.gather(mi.UInt32, idx, dr.compress(dr.gather(mi.UInt32, cur, idx)
-                                                        >= tree.n_lights))
-            level += 1
+            go_left = mi.sample_tea_float32(seed, key + level * 0x632BE5AB) < pl
+            return (dr.select(go_left, left, right), pdf * dr.select(go_left, pl, 1 - pl),
+                    level + 1)
+
+        n = dr.width(node)
+        cur, pdf, _ = dr.while_loop(
+            state=(mi.UInt32(node), dr.full(mi.Float, 1.0, n), dr.zeros(mi.UInt32, n)),
+            cond=lambda cur, pdf, level: cur >= n_lights, body=step,
+            labels=("cur", "pdf", "level"), label="stochastic.descend")
         return cur, pdf

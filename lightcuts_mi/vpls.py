@@ -159,10 +159,15 @@ class VPLSet:
 
 # --------------------------------------------------------------------------- sampling
 
-def stratified_2d(n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` stratified points in [0,1)^2: a randomly shifted Hammersley set."""
-    if n == 0:
-        return np.zeros((0, 2), np.float32)
+def _shifted(base: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """The Hammersley set ``base`` ((n,2) float64) shifted (Cranley-Patterson) by each row
+    of ``shift`` ((m,2)): (m*n, 2) float32, each shift's points contiguous."""
+    pts = (base[None, :, :] + shift[:, None, :]) % 1.0
+    return np.minimum(pts, 1.0 - 1e-7).astype(np.float32).reshape(-1, 2)
+
+
+def _hammersley(n: int) -> np.ndarray:
+    """The first ``n`` points of the Hammersley set in [0,1)^2, (n, 2) float64."""
     i = np.arange(n, dtype=np.uint32)
     b = i.copy()  # radical inverse in base 2 (bit reversal)
     b = ((b >> 1) & 0x55555555) | ((b & 0x55555555) << 1)
@@ -170,11 +175,14 @@ def stratified_2d(n: int, rng: np.random.Generator) -> np.ndarray:
     b = ((b >> 4) & 0x0F0F0F0F) | ((b & 0x0F0F0F0F) << 4)
     b = ((b >> 8) & 0x00FF00FF) | ((b & 0x00FF00FF) << 8)
     b = (b >> 16) | (b << 16)
-    u = (i.astype(np.float64) + 0.5) / n
-    v = b.astype(np.float64) / 2.0**32
-    shift = rng.random(2)
-    pts = np.stack([(u + shift[0]) % 1.0, (v + shift[1]) % 1.0], axis=1)
-    return np.minimum(pts, 1.0 - 1e-7).astype(np.float32)
+    return np.stack([(i.astype(np.float64) + 0.5) / n, b.astype(np.float64) / 2.0**32], axis=1)
+
+
+def stratified_2d(n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` stratified points in [0,1)^2: a randomly shifted Hammersley set."""
+    if n == 0:
+        return np.zeros((0, 2), np.float32)
+    return _shifted(_hammersley(n), rng.random((1, 2)))
 
 
 def _point2(a: np.ndarray) -> "mi.Point2f":
@@ -192,26 +200,6 @@ def _emitter_kind(e) -> str:
     if mi.has_flag(f, mi.EmitterFlags.Infinite):
         return "env"
     return "unknown"
-
-
-def _empty() -> dict:
-    return {"p": [], "n": [], "intensity": [], "clamp": [], "emitter": [], "source": []}
-
-
-def _concat(kind: str, parts: dict, emitters_dr) -> PointLights | None:
-    if not parts["p"]:
-        return None
-    cat = lambda xs: np.concatenate(xs, axis=0)  # noqa: E731
-    p, n, I = cat(parts["p"]), cat(parts["n"]), cat(parts["intensity"])
-    keep = np.isfinite(I).all(axis=1) & (I.max(axis=1) > 0) & np.isfinite(p).all(axis=1)
-    if not keep.any():
-        return None
-    return PointLights(
-        kind=kind, p=vec3(mi.Point3f, p[keep]), n=vec3(mi.Vector3f, n[keep]),
-        intensity=vec3(mi.Color3f, I[keep]),
-        clamp=from_numpy(mi.Float, cat(parts["clamp"])[keep]),
-        emitter=u32(cat(parts["emitter"])[keep]), source=u32(cat(parts["source"])[keep]),
-        emitters_dr=emitters_dr if kind == "omni" else None)
 
 
 def _np3(v, n: int | None = None) -> np.ndarray:
@@ -251,99 +239,178 @@ def emitter_order(scene: "mi.Scene") -> list:
     ``mi.load_file`` loads in parallel, so ``scene.emitters()`` comes back in a different
     order from one process to the next; everything seeded iterates the emitters in this
     order instead (emitters equal in every key are interchangeable)."""
-    emitters = scene.emitters()
-    keys = [_emitter_key(e, False) for e in emitters]
-    tied = {k for k in keys if keys.count(k) > 1} if len(set(keys)) < len(keys) else set()
-    keys = [k + _emitter_key(e, True)[-1:] if k in tied else k
-            for k, e in zip(keys, emitters)]
-    return sorted(range(len(emitters)), key=lambda i: keys[i])
+    return SceneEmitters.of(scene).order.tolist()
 
 
-def generate_vpls(scene: "mi.Scene", opts: VPLOptions) -> VPLSet:
-    """Convert every emitter of ``scene`` (and, optionally, indirect light) to VPLs."""
+@dataclass
+class SceneEmitters:
+    """What VPL generation needs of a scene's emitters, read once per scene (the emitters
+    do not change between passes): their process-independent order (:func:`emitter_order`),
+    kinds, sampling weights and boxes, and the VPLs that use no random number (point,
+    spot and directional emitters: the same in every pass). With it, a pass draws the VPLs
+    of all the emitters of a kind in one vectorized call (:func:`generate_vpls`)."""
+
+    order: np.ndarray        #: emitter indices in the process-independent order
+    kind: np.ndarray         #: kind per emitter index (:func:`_emitter_kind`)
+    weight: np.ndarray       #: ``sampling_weight()`` per emitter index
+    lo: np.ndarray           #: (E,3) box of each emitter with a shape (zeros otherwise)
+    hi: np.ndarray
+    fixed: dict              #: kind -> (p, n, I, emitter) of the seedless VPLs, in order
+    emitters_dr: object      #: ``scene.emitters_dr()``
+
+    @classmethod
+    def of(cls, scene: "mi.Scene") -> "SceneEmitters":
+        emitters = scene.emitters()
+        E = len(emitters)
+        if E == 0:
+            raise ValueError("the scene has no emitters: add an area, point, spot, directional, "
+                             "envmap or constant emitter")
+        keys = [_emitter_key(e, False) for e in emitters]
+        if len(set(keys)) < len(keys):
+            tied = {k for k in keys if keys.count(k) > 1}
+            keys = [k + _emitter_key(e, True)[-1:] if k in tied else k
+                    for k, e in zip(keys, emitters)]
+        order = np.array(sorted(range(E), key=lambda i: keys[i]), np.int64)
+        kind = np.array([k[0] for k in keys])
+        bad = np.flatnonzero(kind == "unknown")
+        if bad.size:
+            e = emitters[bad[0]]
+            raise ValueError(f"emitter {bad[0]} ({e.class_name()}, id {e.id()!r}) is of a kind "
+                             "lightcuts_mi cannot convert to VPLs; accepted: area, point, spot, "
+                             "directional, envmap, constant")
+        weight = np.array([k[7] for k in keys], np.float64)
+        lo = np.zeros((E, 3), np.float32)
+        hi = np.zeros((E, 3), np.float32)
+        for i, k in enumerate(keys):
+            if emitters[i].get_shape() is not None:
+                lo[i], hi[i] = k[3], k[4]
+        self = cls(order, kind, weight, lo, hi, {}, scene.emitters_dr())
+        self.fixed = self._fixed(scene, emitters)
+        return self
+
+    def in_order(self, kind: str) -> np.ndarray:
+        """The indices of the emitters of ``kind``, in :attr:`order`."""
+        return self.order[self.kind[self.order] == kind]
+
+    def ptrs(self, index: np.ndarray) -> "mi.EmitterPtr":
+        """The emitters of ``index`` (indices into ``scene.emitters()``) as one array."""
+        return dr.gather(mi.EmitterPtr, self.emitters_dr, u32(index))
+
+    def _fixed(self, scene, emitters) -> dict:
+        """The point/spot and directional VPLs (no random numbers: once per scene)."""
+        out = {}
+        center = scene.bbox().center()
+        pts = self.in_order("point")
+        if pts.size:
+            # Peak intensity: the emitter's own sample_direction from a point on its axis at
+            # distance 1 (weight = I * falloff / d^2, falloff = 1 on the axis).
+            m = pts.size
+            ep = self.ptrs(pts)
+            ps, _ = ep.sample_position(0.0, mi.Point2f(0.5, 0.5))
+            axis = np.stack([np.asarray(emitters[i].world_transform() @ mi.Vector3f(0, 0, 1),
+                                        np.float32).ravel() for i in pts])
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+            it = dr.zeros(mi.Interaction3f, m)
+            it.p = ps.p + vec3(mi.Vector3f, axis)
+            ds, w = ep.sample_direction(it, mi.Point2f(0.5, 0.5))
+            p = _np3(mi.Point3f(ds.p), m)
+            out["point"] = (p, np.zeros_like(p), _np3(mi.Color3f(w) * dr.square(ds.dist), m), pts)
+        dirs = self.in_order("directional")
+        if dirs.size:
+            m = dirs.size
+            it = dr.zeros(mi.Interaction3f, m)
+            it.p = mi.Point3f(center)
+            ds, w = self.ptrs(dirs).sample_direction(it, mi.Point2f(0.5, 0.5))
+            d = _np3(ds.d, m)
+            out["directional"] = (d, np.zeros_like(d), _np3(mi.Color3f(w), m), dirs)
+        return out
+
+
+def generate_vpls(scene: "mi.Scene", opts: VPLOptions,
+                  emitters: SceneEmitters | None = None) -> VPLSet:
+    """Convert every emitter of ``scene`` (and, optionally, indirect light) to VPLs.
+
+    ``emitters``: the scene's :class:`SceneEmitters` (read here when not given; a caller
+    that renders several passes keeps it). The emitters of a kind are sampled together, in
+    one call over an array of emitters, never one call per emitter; the random numbers are
+    drawn per emitter in the emitters' process-independent order, so a seed gives the same
+    VPLs in every process."""
     opts.validate()
-    emitters = scene.emitters()
-    if len(emitters) == 0:
-        raise ValueError("the scene has no emitters: add an area, point, spot, directional, "
-                         "envmap or constant emitter")
+    em = emitters if emitters is not None else SceneEmitters.of(scene)
     rng = np.random.default_rng(opts.vpl_seed)
     bbox = scene.bbox()
     diag = float(dr.norm(bbox.max - bbox.min)) if bbox.valid() else 1.0
     center = bbox.center()
-    parts = {k: _empty() for k in KINDS}
     counts = {"area": 0, "point": 0, "env": 0, "directional": 0, "indirect": 0}
+    # blocks: kind -> list of (p, n, I, clamp, emitter, source) of equal length each
+    blocks = {k: [] for k in KINDS}
 
-    def add(kind, p, n, I, emitter_index, source, clamp=np.inf):
-        m = p.shape[0]
-        parts[kind]["p"].append(p)
-        parts[kind]["n"].append(n)
-        parts[kind]["intensity"].append(I)
-        parts[kind]["clamp"].append(np.full(m, clamp, np.float32))
-        parts[kind]["emitter"].append(np.full(m, emitter_index, np.uint32))
-        parts[kind]["source"].append(np.full(m, source, np.uint32))
+    # One random shift per area / environment emitter that draws VPLs, in emitter order
+    # (the stream of one rng.random(2) per such emitter).
+    kind_o = em.kind[em.order]
+    draws = ((kind_o == "area") & (opts.area_vpls > 0)) | ((kind_o == "env") & (opts.env_vpls > 0))
+    shift = np.zeros((em.order.size, 2))
+    shift[draws] = rng.random((int(draws.sum()), 2))
+    rank = np.empty(em.kind.size, np.int64)      # emitter index -> position in the order
+    rank[em.order] = np.arange(em.order.size)
 
-    order = emitter_order(scene)
-    for ei in order:
-        e = emitters[ei]
-        ek = _emitter_kind(e)
-        if ek == "area":
-            n_s = opts.area_vpls
-            if n_s == 0:
-                continue
-            ps, w = e.sample_position(0.0, _point2(stratified_2d(n_s, rng)))
-            si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
-            si.wi = mi.Vector3f(0, 0, 1)  # local frame: the emitting side
-            L = mi.Color3f(e.eval(si)) * w / n_s
-            add("oriented", _np3(ps.p, n_s), _np3(ps.n, n_s), _np3(L, n_s), ei, SOURCE_DIRECT)
-            counts["area"] += n_s
-        elif ek == "point":
-            # Peak intensity: the emitter's own sample_direction from a point on its axis at
-            # distance 1 (weight = I * falloff / d^2, falloff = 1 on the axis).
-            ps, _ = e.sample_position(0.0, mi.Point2f(0.5, 0.5))
-            axis = dr.normalize(e.world_transform() @ mi.Vector3f(0, 0, 1))
-            it = dr.zeros(mi.Interaction3f)
-            it.p = ps.p + mi.Vector3f(axis)
-            ds, w = e.sample_direction(it, mi.Point2f(0.5, 0.5))
-            p = _np3(mi.Point3f(ds.p), 1)
-            add("omni", p, np.zeros_like(p), _np3(mi.Color3f(w) * dr.square(ds.dist), 1), ei,
-                SOURCE_DIRECT)
-            counts["point"] += 1
-        elif ek == "env":
-            n_s = opts.env_vpls
-            if n_s == 0:
-                continue
-            it = dr.zeros(mi.Interaction3f, n_s)
-            it.p = mi.Point3f(center)
-            ds, w = e.sample_direction(it, _point2(stratified_2d(n_s, rng)))
-            d = _np3(ds.d, n_s)
-            add("directional", d, np.zeros_like(d), _np3(mi.Color3f(w) / n_s, n_s), ei, SOURCE_DIRECT)
-            counts["env"] += n_s
-        elif ek == "directional":
-            it = dr.zeros(mi.Interaction3f)
-            it.p = mi.Point3f(center)
-            ds, w = e.sample_direction(it, mi.Point2f(0.5, 0.5))
-            d = _np3(ds.d, 1)
-            add("directional", d, np.zeros_like(d), _np3(mi.Color3f(w), 1), ei, SOURCE_DIRECT)
-            counts["directional"] += 1
-        else:
-            raise ValueError(f"emitter {ei} ({e.class_name()}) is of a kind lightcuts_mi cannot "
-                             "convert to VPLs; accepted: area, point, spot, directional, envmap, "
-                             "constant")
+    def sampled(kind, n):
+        """The emitters of ``kind`` that draw ``n`` VPLs each, as an array repeated per VPL,
+        their indices and the shifted stratified samples (one block per emitter)."""
+        idx = em.in_order(kind)
+        u = _shifted(_hammersley(n), shift[rank[idx]])
+        return em.ptrs(np.repeat(idx, n)), np.repeat(idx, n), _point2(u)
+
+    n_s = opts.area_vpls
+    if n_s and em.in_order("area").size:
+        ep, idx, u = sampled("area", n_s)
+        m = idx.size
+        ps, w = ep.sample_position(0.0, u)
+        si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
+        si.wi = mi.Vector3f(0, 0, 1)  # local frame: the emitting side
+        L = mi.Color3f(ep.eval(si)) * w / n_s
+        dr.eval(ps.p, ps.n, L)   # one kernel: its code holds every emitter's
+        blocks["oriented"].append((_np3(ps.p, m), _np3(ps.n, m), _np3(L, m), np.inf, idx,
+                                   SOURCE_DIRECT))
+        counts["area"] += m
+    if "point" in em.fixed:
+        p, n, I, idx = em.fixed["point"]
+        blocks["omni"].append((p, n, I, np.inf, idx, SOURCE_DIRECT))
+        counts["point"] += idx.size
+    directional = []
+    n_s = opts.env_vpls
+    if n_s and em.in_order("env").size:
+        ep, idx, u = sampled("env", n_s)
+        m = idx.size
+        it = dr.zeros(mi.Interaction3f, m)
+        it.p = mi.Point3f(center)
+        ds, w = ep.sample_direction(it, u)
+        w = mi.Color3f(w) / n_s
+        dr.eval(ds.d, w)
+        d = _np3(ds.d, m)
+        directional.append((d, np.zeros_like(d), _np3(w, m), idx))
+        counts["env"] += m
+    if "directional" in em.fixed:
+        directional.append(em.fixed["directional"])
+        counts["directional"] += em.fixed["directional"][3].size
+    if directional:   # environment and directional emitters interleaved in emitter order
+        p, n, I, idx = (np.concatenate(x) for x in zip(*directional))
+        s = np.argsort(rank[idx], kind="stable")
+        blocks["directional"].append((p[s], n[s], I[s], np.inf, idx[s], SOURCE_DIRECT))
 
     clamp_g = float(np.inf)
     if opts.indirect_vpls > 0:
         d_min = opts.indirect_clamp * diag
         clamp_g = float(1.0 / d_min**2) if d_min > 0 else float(np.inf)
-        ind = _indirect_vpls(scene, opts, rng, order)
+        ind = _indirect_vpls(scene, opts, rng, em)
         if ind is not None:
             p, n, I, ems = ind
-            add("oriented", p, n, I, 0, SOURCE_INDIRECT, clamp_g)
-            parts["oriented"]["emitter"][-1] = ems
+            blocks["oriented"].append((p, n, I, clamp_g, ems, SOURCE_INDIRECT))
             counts["indirect"] = p.shape[0]
 
     lights = {}
     for k in KINDS:
-        pl = _concat(k, parts[k], scene.emitters_dr())
+        pl = _concat(k, blocks[k], em.emitters_dr)
         if pl is not None:
             lights[k] = pl
     if not lights:
@@ -352,23 +419,43 @@ def generate_vpls(scene: "mi.Scene", opts: VPLOptions) -> VPLSet:
     return VPLSet(lights=lights, scene_diag=diag, clamp_g=clamp_g, counts=counts)
 
 
-def _indirect_vpls(scene, opts: VPLOptions, rng, order: list):
+def _concat(kind: str, blocks: list, emitters_dr) -> PointLights | None:
+    """The blocks of one kind as :class:`PointLights`, without lights of no power."""
+    if not blocks:
+        return None
+    cat = lambda i: np.concatenate([b[i] for b in blocks], axis=0)  # noqa: E731
+    p, n, I = cat(0), cat(1), cat(2)
+    full = lambda i, dt: np.concatenate([np.broadcast_to(np.asarray(b[i], dt), len(b[0]))  # noqa: E731
+                                         for b in blocks])
+    keep = np.isfinite(I).all(axis=1) & (I.max(axis=1) > 0) & np.isfinite(p).all(axis=1)
+    if not keep.any():
+        return None
+    return PointLights(
+        kind=kind, p=vec3(mi.Point3f, p[keep]), n=vec3(mi.Vector3f, n[keep]),
+        intensity=vec3(mi.Color3f, I[keep]), clamp=from_numpy(mi.Float, full(3, np.float32)[keep]),
+        emitter=u32(full(4, np.uint32)[keep]), source=u32(full(5, np.uint32)[keep]),
+        emitters_dr=emitters_dr if kind == "omni" else None)
+
+
+def _indirect_vpls(scene, opts: VPLOptions, rng, em: SceneEmitters):
     """Instant radiosity: trace light paths and deposit a VPL at each non-delta hit.
 
     The paths start as in ``scene.sample_emitter_ray`` (an emitter chosen by its sampling
     weight, then its ``sample_ray``), but the emitter is chosen among the emitters in the
-    process-independent ``order`` (:func:`emitter_order`), so a seed gives the same paths in
+    process-independent order (:attr:`SceneEmitters.order`), so a seed gives the same paths in
     every process."""
     m = opts.indirect_vpls
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(int(rng.integers(0, 2**31 - 1)), m)
-    emitters = scene.emitters()
-    dist = mi.DiscreteDistribution(mi.Float([emitters[i].sampling_weight() for i in order]))
+    dist = mi.DiscreteDistribution(from_numpy(mi.Float, em.weight[em.order].astype(np.float32)))
     k, u, pick_w = dist.sample_reuse_pmf(sampler.next_1d())
-    index = dr.gather(mi.UInt32, u32(order), k)
-    emitter = dr.gather(mi.EmitterPtr, scene.emitters_dr(), index)
+    index = dr.gather(mi.UInt32, u32(em.order), k)
+    emitter = dr.gather(mi.EmitterPtr, em.emitters_dr, index)
     ray, flux = emitter.sample_ray(0.0, u, sampler.next_2d(), sampler.next_2d(), True)
     flux = mi.Color3f(flux) / pick_w / m
+    # every kernel that holds a call over the emitters or BSDFs holds each instance's code:
+    # evaluate what the calls give at once, never re-traced by later reads
+    dr.eval(ray, flux)
     beta = mi.Float(1.0)  # throughput relative to the emitted flux, for Russian roulette
     active = mi.Bool(True)
     ctx = mi.BSDFContext(mi.TransportMode.Importance)
@@ -384,10 +471,12 @@ def _indirect_vpls(scene, opts: VPLOptions, rng, order: list):
         facing = dr.max(mi.Color3f(bsdf.eval(ctx, si, mi.Vector3f(0, 0, side), active))) > 0
         I = flux * rho * dr.inv_pi
         store = active & smooth & facing & (dr.max(I) > 0)
+        n = mi.Vector3f(si.sh_frame.n) * side
+        dr.eval(si, n, I, store)
         idx = dr.compress(store)
         if dr.width(idx) > 0:
             g = lambda v, T: dr.gather(T, v, idx)  # noqa: E731
-            n = g(mi.Vector3f(si.sh_frame.n) * side, mi.Vector3f)
+            n = g(n, mi.Vector3f)
             k = dr.width(idx)
             out.append((_np3(g(si.p, mi.Point3f), k), _np3(n, k), _np3(g(I, mi.Color3f), k)))
         if depth + 1 == opts.indirect_depth:

@@ -129,6 +129,42 @@ def test_render_heatmaps(tmp_path):
     assert not (tmp_path / "v.exr").exists()
 
 
+def test_render_estimator_shorthand(tmp_path):
+    """--estimator is -D estimator=...: it reaches the lightcuts integrator."""
+    estimator = "stochastic"
+    js = tmp_path / "s.json"
+    p = cli("render", CBOX_AREA, "-o", tmp_path / "e.exr", "--res", "8x8", "--spp", "1",
+            "-D", "area_vpls=16", "--estimator", estimator, "--stats-json", js, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(js.read_text())["estimator"] == estimator
+    assert read_image(tmp_path / "e.exr").shape == (8, 8, 3)
+
+
+def _option_help(help_text: str, option: str) -> str:
+    """The help of ``option`` in ``render --help`` (up to the next option), on one line."""
+    after = help_text.split(f"\n  {option} ", 1)[1]
+    return " ".join(after.split("\n  -", 1)[0].split())
+
+
+def test_render_help_lists_the_schema_values(capsys):
+    """The shorthands' help names every value the integrator's schema accepts (the
+    values are checked by the schema itself, not by argparse: see test_errors)."""
+    from lightcuts_mi.cli import build_parser
+    from lightcuts_mi.integrators.lightcuts import LightcutsIntegrator
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["render", "--help"])
+    text = capsys.readouterr().out
+    assert "--estimator stochastic" in text.split("example")[-1]     # an example uses it
+    for option, param in (("--estimator", "estimator"), ("--coherence", "coherence")):
+        choices = LightcutsIntegrator.SCHEMA[param].choices
+        assert choices, param
+        line = _option_help(text, option)
+        for value in choices:
+            assert value in line, (option, value, line)
+    assert LightcutsIntegrator.SCHEMA["estimator"].default in _option_help(text, "--estimator")
+
+
 def test_render_scene_integrator_defaults_and_merge(tmp_path):
     """The scene's own vpl integrator is the default and its parameters are merged under
     -D; a -D naming a <default> of an included defaults-only fragment goes to the scene."""
@@ -255,6 +291,10 @@ ERROR_CASES = {
                                  ["'area_vpl'", "did you mean 'area_vpls'", "res_x"]),
     "coherence_with_vpl": (["render", "@cbox", "-o", "x.exr", "--integrator", "vpl",
                             "--coherence", "spatial"], ["--coherence", "lightcuts"]),
+    "bad_estimator": (["render", "@cbox", "-o", "x.exr", "--estimator", "bogus"],
+                      ["'estimator'", "bogus", "accepted: bounded, stochastic"]),
+    "estimator_with_vpl": (["render", "@cbox", "-o", "x.exr", "--integrator", "vpl",
+                            "--estimator", "stochastic"], ["--estimator", "lightcuts"]),
     "unknown_variant": (["render", "@cbox", "-o", "x.exr", "--variant", "foo_rgb"],
                         ["foo_rgb", "llvm_ad_rgb"]),
     "mono_variant": (["render", "@cbox", "-o", "x.exr", "--variant", "llvm_ad_mono"],
@@ -298,6 +338,58 @@ def test_errors(tmp_path, scene_copy, case):
     p = cli(*cmd, cwd=tmp_path)
     assert_usage_error(p, *mentions)
     assert sorted(os.listdir(tmp_path)) == before   # nothing created, not even a temp file
+    for wrapper in MITSUBA_WRAPPER:                 # only what is wrong, in our words
+        assert wrapper not in p.stderr, p.stderr
+
+
+#: Mitsuba's words around a plugin's own error (see lightcuts_mi.cli.common.error_line)
+MITSUBA_WRAPPER = ("failed to instantiate", "unknown plugin", "dictionary node", ".cpp:",
+                   "Traceback")
+
+
+@pytest.mark.parametrize("args, param", [
+    (["-D", "area_vpls=-3"], "area_vpls"),
+    (["--error-threshold", "-1"], "error_threshold"),
+    (["--estimator", "mc"], "estimator"),
+    (["--estimator", "stochastic", "--coherence", "reconstruction"], "coherence"),
+])
+def test_parameter_error_is_only_our_message(tmp_path, scene_copy, args, param):
+    """A bad integrator value: one line, the integrator and the parameter named, none of
+    Mitsuba's 'failed to instantiate unknown plugin of type ...' around it."""
+    p = cli("render", scene_copy.name, "-o", "x.exr", "--res", "8x8", "--spp", "1", *args,
+            cwd=tmp_path)
+    assert_usage_error(p, f"lightcuts-mi: error: integrator 'lightcuts': parameter '{param}'")
+    for wrapper in MITSUBA_WRAPPER:
+        assert wrapper not in p.stderr, p.stderr
+    assert not (tmp_path / "x.exr").exists()
+
+
+def test_error_line_strips_mitsubas_wrapper():
+    """What ``mi.load_dict`` raises for a bad parameter (Mitsuba wraps the plugin's
+    ValueError in a RuntimeError: its text after a prefix and a traceback), and the line
+    the command line makes of it; an XML element keeps its location."""
+    import mitsuba as mi
+    from lightcuts_mi.cli.common import error_line
+
+    def raised(load):
+        with pytest.raises(RuntimeError) as info:
+            load()
+        return info.value
+
+    e = raised(lambda: mi.load_dict({"type": "lightcuts", "area_vpls": -3}))
+    assert "failed to instantiate" in str(e)          # Mitsuba's wrapper, in Python too
+    assert str(e).rstrip().endswith("ValueError: parameter 'area_vpls' must be >= 0 (got -3)")
+    assert error_line(e) == "integrator 'lightcuts': parameter 'area_vpls' must be >= 0 (got -3)"
+    e = raised(lambda: mi.load_dict({"type": "lightcuts", "area_vpl": 4096}))
+    assert error_line(e) == ("Found 1 unreferenced property in integrator 'lightcuts': "
+                             'integer "area_vpl": 4096')
+    e = raised(lambda: mi.load_string('<integrator version="3.0.0" type="lightcuts">'
+                                      '<string name="estimator" value="mc"/></integrator>'))
+    assert error_line(e) == ("At string (line 1, col 2): integrator 'lightcuts': parameter "
+                             "'estimator': unknown value 'mc'; accepted: bounded, stochastic")
+    e = raised(lambda: mi.load_dict({"type": "path", "max_depth": "x"}))   # a C++ plugin
+    assert error_line(e) == ('integrator \'path\': The property "max_depth" has the wrong '
+                             "type (expected integer, got string)")
 
 
 def test_failed_render_keeps_existing_output(tmp_path, scene_copy):

@@ -33,6 +33,8 @@ examples:
       -D area_vpls=4096 --stats-json out/cbox.json
   lightcuts-mi render scenes/courtyard.xml -o out/court.exr --coherence spatial \\
       --error-threshold 0.01 --heatmaps
+  lightcuts-mi render scenes/bulbs.xml -o out/bulbs.exr --estimator stochastic --spp 16 \\
+      --coherence spatial          # unbiased: more samples per pixel converge
   lightcuts-mi render scenes/cbox_area.xml -o out/cbox_bf.exr --integrator vpl --res 128x128"""
 
 EPILOG_REFERENCE = """Renders with Mitsuba's own 'path' integrator in passes of --spp-per-pass samples and
@@ -175,6 +177,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lightcuts coherence: none, spatial, reconstruction or sharing")
     r.add_argument("--error-threshold", type=float, default=None, metavar="E",
                    help="lightcuts relative error bound per node (default 0.02)")
+    r.add_argument("--estimator", default=None, metavar="KIND",
+                   help="lightcuts estimator: bounded (Walter's error-bounded cuts, the "
+                        "default) or stochastic (stochastic lightcuts: unbiased, converges "
+                        "with --spp; coherence none, spatial or sharing)")
     r.add_argument("--heatmaps", action="store_true",
                    help="also write heat-map PNGs of cut size and shadow rays per pixel (lightcuts)")
 
@@ -248,13 +254,40 @@ def build_parser() -> argparse.ArgumentParser:
 # ----------------------------------------------------------------------------- errors
 
 _CPP_PREFIX = re.compile(r"^\s*\[[^\]]*\.cpp:\d+\]\s*")
+#: Mitsuba's wrapper around an error raised while it instantiates a plugin, e.g.
+#: 'At dictionary node "root": failed to instantiate unknown plugin of type "lightcuts": '
+#: ('unknown': Mitsuba's PluginManager has no type for a plugin registered from Python and
+#: loaded with mi.load_dict; an XML element gives its tag, 'integrator', and its location,
+#: which is kept) or 'Found 1 unreferenced property in unknown plugin of type "lightcuts"'
+_DICT_NODE = re.compile(r'(?:At|While loading) dictionary node "root":\s*')
+_CPP_INNER = re.compile(r"\[[\w./-]+\.cpp:\d+\]\s*")   # a nested error's own prefix
+_INSTANTIATE = re.compile(r'failed to instantiate (\w+) plugin of type "([^"]*)":\s*')
+_PLUGIN_OF_TYPE = re.compile(r'\b(\w+) plugin of type "([^"]*)"')
+
+
+def _plugin(kind: str, name: str) -> str:
+    if kind == "unknown":   # (ours are integrators)
+        kind = "integrator" if name in INTEGRATORS else "plugin"
+    return f"{kind} '{name}'"
+
+
+def strip_mitsuba_wrapper(text: str) -> str:
+    """``text`` without Mitsuba's wrapper around a plugin's own error: the top-level
+    dictionary node, source locations, and 'failed to instantiate unknown plugin of type
+    "X": ' -> "integrator 'X': " (an XML element's own kind is kept, and so is its file
+    location)."""
+    text = _CPP_INNER.sub("", _DICT_NODE.sub("", text))
+    text = _INSTANTIATE.sub(lambda m: _plugin(*m.groups()) + ": ", text)
+    return _PLUGIN_OF_TYPE.sub(lambda m: _plugin(*m.groups()), text)
 
 
 def error_line(exc: BaseException) -> str:
-    """One readable line for an exception (see ``scene_io.mitsuba_error_line``)."""
+    """One readable line for an exception (see ``scene_io.mitsuba_error_line``), without
+    Mitsuba's wrapper around a plugin's own message (:func:`strip_mitsuba_wrapper`)."""
     from ..scene_io import mitsuba_error_line
 
-    return _CPP_PREFIX.sub("", mitsuba_error_line(exc)) or type(exc).__name__
+    text = strip_mitsuba_wrapper(_CPP_PREFIX.sub("", mitsuba_error_line(exc)))
+    return text or type(exc).__name__
 
 
 def _fail(msg: str) -> int:
@@ -475,7 +508,8 @@ def _make_integrator(mi, name: str, params: dict, declared=()):
         if "unreferenced propert" in text:
             names = re.findall(r'^\s*-\s*\w+\s+"([^"]+)"', text, flags=re.M)
             raise CLIError(_unknown_parameter(name, names or ["?"], declared)) from None
-        raise CLIError(f"integrator '{name}': {error_line(e)}") from None
+        text = error_line(e).removeprefix(f"integrator '{name}': ")   # (named just below)
+        raise CLIError(f"integrator '{name}': {text}") from None
 
 
 def progress_bar(stream, width: int = 30):

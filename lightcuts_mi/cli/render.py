@@ -31,6 +31,8 @@ def cmd_render(args) -> int:
         integ["coherence"] = args.coherence
     if args.error_threshold is not None:
         integ["error_threshold"] = args.error_threshold
+    if args.estimator is not None:
+        integ["estimator"] = args.estimator
     if args.heatmaps:
         integ["aovs"] = True
     own = integrator_params(scene_path, scene_params)
@@ -39,7 +41,8 @@ def cmd_render(args) -> int:
     if args.heatmaps and name != "lightcuts":
         raise CLIError("option --heatmaps needs the lightcuts integrator (cut sizes and shadow "
                        f"rays per pixel); got '{name}'")
-    for opt, key in (("--coherence", "coherence"), ("--error-threshold", "error_threshold")):
+    for opt, key in (("--coherence", "coherence"), ("--error-threshold", "error_threshold"),
+                     ("--estimator", "estimator")):
         if name != "lightcuts" and getattr(args, key) is not None:
             raise CLIError(f"option {opt} is a parameter of the lightcuts integrator, not of "
                            f"'{name}'; drop it or use --integrator lightcuts")

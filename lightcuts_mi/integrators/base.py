@@ -19,7 +19,7 @@ import mitsuba as mi
 from .. import require_jit_variant
 from ..props import Param, Schema
 from ..shading import ShadingPoints, Splat, accumulate, camera_pass
-from ..vpls import VPL_PARAMS, VPLOptions, VPLSet, generate_vpls
+from ..vpls import VPL_PARAMS, SceneEmitters, VPLOptions, VPLSet, generate_vpls
 
 #: the camera-side and working-memory parameters of every many-light integrator
 RENDER_PARAMS = Schema(
@@ -60,11 +60,19 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.stats: dict = {}
         self._render_seed, self._pass = 0, 0   #: of the render (pass) being shaded
         self._vpl_cache = None
+        self._emitters = None   #: (id(scene), SceneEmitters) of the last scene
         #: optional ``callable(phase: str, done: int, total: int)``, told of the progress of
         #: the phases (the command line draws a progress bar with it on a terminal)
         self.progress = None
 
     # ------------------------------------------------------------------ VPLs
+    def scene_emitters(self, scene: "mi.Scene") -> SceneEmitters:
+        """The scene's emitters as VPL generation reads them, once per scene (kept while
+        the scene is the same)."""
+        if self._emitters is None or self._emitters[0] != id(scene):
+            self._emitters = (id(scene), SceneEmitters.of(scene))
+        return self._emitters[1]
+
     def vpls(self, scene: "mi.Scene", p: int = 0) -> VPLSet:
         """The scene's VPLs of pass ``p`` (:meth:`VPLOptions.for_pass`); the last set made
         is kept and re-used while the scene and parameters stay the same (renders of one
@@ -74,7 +82,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self._time_gen = self._time_prep = 0.0
         if self._vpl_cache is None or self._vpl_cache[0] != key:
             t0 = _now()
-            self._vpl_cache = (key, generate_vpls(scene, opts))
+            self._vpl_cache = (key, generate_vpls(scene, opts, self.scene_emitters(scene)))
             t1 = _now()
             self._prepare_lights(scene, self._vpl_cache[1])
             self._time_gen, self._time_prep = t1 - t0, _now() - t1

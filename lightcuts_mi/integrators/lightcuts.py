@@ -164,7 +164,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.image.validate()
         self.trees: dict = {}
         self.standins: dict = {}   #: kind -> which lights of its tree stand for their emitter
-        self._boxes = None         #: (id(scene), emitter_boxes) of the last scene
+        self._materials = None     #: (id(scene), material table) of the last scene
         self.aov_images: dict = {}
 
     # ---------------------------------------------------------------- trees
@@ -174,9 +174,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
         for kind, lights in vpls.lights.items():
             leaves = np.zeros(0)
             if self.estimator == "stochastic" and self.emitter_leaves and kind == "oriented":
-                if self._boxes is None or self._boxes[0] != id(scene):
-                    self._boxes = (id(scene), emitter_boxes(scene, vpls.scene_diag))
-                lights, leaves, lo, hi, standin = emitter_lights(lights, self._boxes[1])
+                boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag)
+                lights, leaves, lo, hi, standin = emitter_lights(lights, boxes)
             h = lights.numpy()
             tree = build_light_tree(kind, h["p"], h["n"], h["intensity"], h["clamp"],
                                     scene_diag=vpls.scene_diag,
@@ -185,7 +184,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 tree = widen_leaves(tree, leaves, lo, hi)
                 self.standins[kind] = standin
             self.trees[kind] = DeviceTree.from_host(tree, lights)
-        self.materials = build_material_table(scene)
+        if self._materials is None or self._materials[0] != id(scene):   # once per scene
+            self._materials = (id(scene), build_material_table(scene))
+        self.materials = self._materials[1]
 
     # --------------------------------------------------------------- shading
     def points_per_batch(self, vpls: VPLSet) -> int:
