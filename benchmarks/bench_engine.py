@@ -153,9 +153,11 @@ def checkout(ref: str) -> tuple[str, str]:
     return path, sha[:12]
 
 
-def spawn(job: dict) -> dict:
+def spawn(job: dict, script: str = os.path.abspath(__file__)) -> dict:
+    """Run ``script --child JOB`` in a fresh process of the checkout ``job['tree']`` and
+    return the JSON it printed."""
     env = {**os.environ, "PYTHONPATH": job["tree"]}
-    p = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", json.dumps(job)],
+    p = subprocess.run([sys.executable, script, "--child", json.dumps(job)],
                        cwd=job["tree"], env=env, capture_output=True, text=True)
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith("BENCH_JSON ")]
     if p.returncode or not lines:

@@ -280,7 +280,7 @@ class SpatialCoherence(CoherenceStrategy):
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int, estimator=None,
-                 image_blocks: tuple[int, int] | None = None, key: int = 0):
+                 image_blocks: tuple[int, int] | None = None, key: tuple = (0, 0)):
         super().__init__(search, estimator, key)
         #: (image width, block edge): cluster by image block instead of by grid cell (the
         #: stochastic estimator's image-space baseline, coherence "sharing")

@@ -165,21 +165,27 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     points = []
     for depth in range(max_delta_depth + 1):
         si = scene.ray_intersect(ray, active)
-        if emitters:
-            le = throughput * mi.Color3f(si.emitter(scene, active).eval(si, active))
-            splat.add(emitted, 3, [le.x, le.y, le.z], pos, active)
         valid = active & si.is_valid()
+        bsdf = si.bsdf(ray)
+        flags = bsdf.flags()
+        le = throughput * mi.Color3f(si.emitter(scene, active).eval(si, active)) \
+            if emitters else None
+        # one kernel holds the calls over the scene's shapes, emitters and BSDFs (their
+        # code is traced per instance: thousands of emitters make it costly); the splats
+        # and gathers below read its results instead of re-tracing them
+        dr.eval(si, valid, bsdf, flags, le)
+        if emitters:
+            splat.add(emitted, 3, [le.x, le.y, le.z], pos, active)
         if depth == 0:
             seen = valid | (emitters and scene.environment() is not None)
             splat.add(alpha, 1, [mi.Float(1.0)], pos, seen)
-        bsdf = si.bsdf(ray)
-        flags = bsdf.flags()
         lit = valid & mi.has_flag(flags, mi.BSDFFlags.Smooth)
         sel = dr.compress(lit)
         if dr.width(sel) > 0:
             points.append(ShadingPoints(dr.gather(mi.SurfaceInteraction3f, si, sel),
                                         dr.gather(mi.Color3f, throughput, sel),
                                         dr.gather(mi.UInt32, pixel, sel),
+                                        dr.gather(mi.BSDFPtr, bsdf, sel),
                                         sample=dr.gather(mi.UInt32, idx % spp, sel),
                                         pos=dr.gather(mi.Point2f, pos, sel)))
         active = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)

@@ -102,9 +102,15 @@ class StochasticEstimator:
         self.scene = scene
         self.standins = standins or {}
 
-    def estimate(self, pts: ShadingPoints, cuts: dict, key: int) -> tuple:
-        """``cuts``: kind -> (point, node) entries (each point's cut). Returns the radiance
-        (Color3f per point), the shadow rays per point (UInt32) and the cut size per point.
+    #: the pass's term of the random key (``seed * A + pass * PASS_MIX``, wrapping)
+    PASS_MIX = 0x85EBCA6B
+
+    def estimate(self, pts: ShadingPoints, cuts: dict, key: tuple) -> tuple:
+        """``cuts``: kind -> (point, node) entries (each point's cut); ``key``: (the
+        render seed's term, the first pass of the points' camera group): a point's pass is
+        that plus its ``sample``, so the points of several passes shaded together draw
+        what each would have drawn in its own pass. Returns the radiance (Color3f per
+        point), the shadow rays per point (UInt32) and the cut size per point.
 
         One kernel per light kind: for every entry the descent to a light (a symbolic
         loop), the light's sample (a VPL's ``M G I``, or the emitter's own direction for a
@@ -117,12 +123,15 @@ class StochasticEstimator:
         if P == 0:
             return mi.Color3f(total), rays, size
         pdata = s.point_data(pts)
-        k = dr.opaque(mi.UInt32, key & 0xFFFFFFFF)
+        first = dr.opaque(mi.UInt32, key[1])
+        sample = pts.sample if pts.sample is not None else dr.zeros(mi.UInt32, P)
+        pkey = dr.opaque(mi.UInt32, key[0]) + (first + sample) * self.PASS_MIX   # per point
         for kind, (point, node) in cuts.items():
             if not dr.width(point):
                 continue
             tree = s.trees[kind]
             seed = dr.gather(mi.UInt32, pts.pixel, point) * 0x9E3779B1 + node
+            k = dr.gather(mi.UInt32, pkey, point)
             light, pdf = self.descend(tree, pdata, point, node, seed, k)
             mask = self.standins.get(kind)
             standin = dr.gather(mi.Bool, mask, light) if mask is not None else mi.Bool(False)

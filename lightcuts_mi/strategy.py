@@ -30,10 +30,10 @@ class CoherenceStrategy:
     """``coherence="none"``: every point searches its cut from the tree roots (original
     lightcuts); the base of the other strategies (see the module docstring)."""
 
-    def __init__(self, search: CutSearch, estimator=None, key: int = 0):
+    def __init__(self, search: CutSearch, estimator=None, key: tuple = (0, 0)):
         self.search = search
         self.estimator = estimator   #: None: bounded; else a StochasticEstimator
-        self.key = key               #: the estimator's random key of the pass
+        self.key = key               #: the estimator's random key (StochasticEstimator.estimate)
         self.counters = new_counters()   #: of every search this strategy ran
         self.stats = {}                  #: the strategy's own statistics
         self._pending = 0                #: points of the last order() not yet shaded

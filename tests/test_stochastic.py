@@ -120,7 +120,8 @@ def test_emitter_leaves_converge_to_the_path_tracer(name, tol, tmp_path):
     leaves' representatives."""
     path = os.path.join(SCENES, name)
     scene = load_scene(path, res=(48, 36))
-    ref, _ = render_reference(path, max_depth=2, spp=1024, res=(48, 36),
+    # (one pass: path pays Mitsuba's tracing of the 2,194 bulbs' calls once per call)
+    ref, _ = render_reference(path, max_depth=2, spp=1024, res=(48, 36), spp_per_pass=1024,
                               cache_dir=str(tmp_path), hide_emitters=True)
     keep = ~emitter_pixels(scene)
     out = {}
@@ -170,3 +171,56 @@ def test_unknown_estimator_lists_the_accepted_values():
     with pytest.raises(Exception, match="coherence.*stochastic"):
         mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
                       "coherence": "reconstruction"})
+
+
+def _per_pass(d: dict):
+    """A lightcuts integrator that shades every pass alone, as if its lights depended on
+    the pass."""
+    integ = mi.load_dict(d)
+    prepare = integ._prepare_lights
+
+    def per_pass(scene, vpls):
+        prepare(scene, vpls)
+        integ.pass_independent = False
+    integ._prepare_lights = per_pass
+    return integ
+
+
+@pytest.mark.parametrize("coherence", ["none", "spatial"])
+def test_pass_independent_lights_shade_a_camera_group_together(coherence):
+    """Emitter leaves only (the sphere lamps: every emitter small): the lights are the same
+    in every pass, so a render shades its passes' points together, with the random numbers
+    each pass would draw alone: with ``none`` (cuts per point) the image is the per-pass
+    render's bit for bit (fixed VPLs: the same trees in both); with ``spatial`` (clusters
+    of several passes' points) the image mean is the same within noise."""
+    scene = load_scene(os.path.join(SCENES, "lights_sphere.xml"), res=RES)
+    d = {"type": "lightcuts", "estimator": "stochastic", "coherence": coherence,
+         "area_vpls": 8, "hide_emitters": True, "fresh_vpls": False}
+    together = mi.load_dict(d)
+    a = np.array(together.render(scene, seed=5, spp=8))
+    assert together.pass_independent
+    alone = _per_pass(d)
+    b = np.array(alone.render(scene, seed=5, spp=8))
+    assert not alone.pass_independent
+    if coherence == "none":
+        assert np.array_equal(a, b)
+        assert together.stats["shadow_rays"] == alone.stats["shadow_rays"]
+    else:
+        assert abs(a.mean() / b.mean() - 1) < 0.02, (a.mean(), b.mean())
+
+
+def test_which_lights_are_pass_independent():
+    """Pass-independent: emitter leaves and point/spot/directional emitters, or any lights
+    with fresh VPLs off; not VPLs drawn per pass (indirect VPLs, the VPLs of large or
+    environment emitters, the bounded estimator's direct VPLs with fresh VPLs)."""
+    def flag(name, **p):
+        scene = load_scene(os.path.join(SCENES, name), res=(8, 6))
+        integ = mi.load_dict({"type": "lightcuts", "area_vpls": 8, **p})
+        integ.render(scene, spp=1)
+        return integ.pass_independent
+    assert flag("lights_sphere.xml", estimator="stochastic")
+    assert not flag("lights_sphere.xml", estimator="stochastic", indirect_vpls=256)
+    assert not flag("lights_sphere.xml")                          # bounded: VPL leaves
+    assert flag("lights_sphere.xml", fresh_vpls=False)
+    assert flag("point_spot.xml")                    # two points and a spot: no VPL drawn
+    assert not flag("env_constant.xml", estimator="stochastic")   # environment VPLs

@@ -59,6 +59,13 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.hide_emitters = self.params["hide_emitters"]
         self.stats: dict = {}
         self._render_seed, self._pass = 0, 0   #: of the render (pass) being shaded
+        #: the first pass of the camera group being shaded (its points' ``sample`` counts
+        #: from it: pass = group start + sample)
+        self._group_start = 0
+        #: set by :meth:`_prepare_lights`: the lights do not depend on the pass (no VPL of
+        #: theirs is drawn with the pass's seed), so later passes re-use pass 0's lights and
+        #: a camera group's samples are shaded together, in the same kernels
+        self.pass_independent = False
         self._vpl_cache = None
         self._emitters = None   #: (id(scene), SceneEmitters) of the last scene
         #: optional ``callable(phase: str, done: int, total: int)``, told of the progress of
@@ -74,10 +81,11 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         return self._emitters[1]
 
     def vpls(self, scene: "mi.Scene", p: int = 0) -> VPLSet:
-        """The scene's VPLs of pass ``p`` (:meth:`VPLOptions.for_pass`); the last set made
-        is kept and re-used while the scene and parameters stay the same (renders of one
-        pass, or ``fresh_vpls`` off)."""
-        opts = self.vpl_options.for_pass(p)
+        """The scene's VPLs of pass ``p`` (:meth:`VPLOptions.for_pass`; pass 0's when the
+        lights are :attr:`pass_independent`); the last set made is kept and re-used while
+        the scene and parameters stay the same (renders of one pass, ``fresh_vpls`` off,
+        pass-independent lights)."""
+        opts = self.vpl_options.for_pass(p if p == 0 or not self.pass_independent else 0)
         key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
         if self._vpl_cache is None or self._vpl_cache[0] != key:
@@ -98,7 +106,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         with ``fresh_vpls``. The camera rays of up to ``CAMERA_SAMPLES`` samples are traced
         in one camera pass (its cost is partly per call: Mitsuba's emitter lookup with
         thousands of emitters) and split into the passes: the memory is bounded at any
-        spp."""
+        spp. When the lights are :attr:`pass_independent` the samples of a camera pass are
+        shaded together (the kernels that call the scene's emitters and BSDFs, whose
+        tracing is paid per call, then run once for all of them)."""
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         if spp == 0:
@@ -141,7 +151,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                     alpha += group_cam.alpha
                     if not self.hide_emitters:
                         image += group_cam.emitted
-                cam = group_cam.of_sample(p % group)
+                if self.pass_independent and p % group:
+                    continue                 # (shaded with the first pass of its group)
+                self._group_start = p - p % group
+                cam = group_cam if self.pass_independent else group_cam.of_sample(p % group)
                 ts = _now()
                 self.begin_shading(scene, vpls, cam)
                 n_all = sum(q.count for q in cam.points)
@@ -155,7 +168,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         accumulate(image, batch, radiance, splat)
                         dr.eval(image)
                         done += batch.count
-                        report("shading", p * n_all + done, spp * n_all)
+                        # (in passes of 1/1000: a camera group's points may be many passes')
+                        report("shading", 1000 * p + 1000 * cam.spp * done // max(n_all, 1),
+                               1000 * spp)
                 self.end_pass()
                 n_points += done
                 times["time_shading_s"] += _now() - ts

@@ -42,7 +42,7 @@ from ..lighttree import build_light_tree, widen_leaves
 from ..shading import RayClock, ShadingPoints
 from ..stochastic import StochasticEstimator, emitter_boxes, emitter_lights
 from ..strategy import CoherenceStrategy
-from ..vpls import VPLSet
+from ..vpls import SOURCE_DIRECT, VPLSet
 from ..props import Param, Schema
 from ..vpls import VPL_PARAMS
 from .base import RENDER_PARAMS, ManyLightIntegrator
@@ -184,16 +184,32 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 tree = widen_leaves(tree, leaves, lo, hi)
                 self.standins[kind] = standin
             self.trees[kind] = DeviceTree.from_host(tree, lights)
+        self.pass_independent = not self.vpl_options.fresh_vpls or all(
+            self._seedless(scene, k, t.lights) for k, t in self.trees.items())
         if self._materials is None or self._materials[0] != id(scene):   # once per scene
             self._materials = (id(scene), build_material_table(scene))
         self.materials = self._materials[1]
 
+    def _seedless(self, scene, kind: str, lights) -> bool:
+        """Whether every light of a tree is the same in every pass: a leaf that stands for
+        its emitter (drawn by the emitter itself: the VPLs only placed it, in pass 0), or
+        a point, spot or directional emitter's (no random number)."""
+        em = self.scene_emitters(scene)
+        standin = self.standins.get(kind)
+        seedless = np.isin(em.kind[np.asarray(lights.emitter, np.int64)], ("point", "directional"))
+        if standin is not None:
+            seedless |= np.asarray(standin, bool)
+        return bool(np.all(seedless & (np.asarray(lights.source) == SOURCE_DIRECT)))
+
     # --------------------------------------------------------------- shading
     def points_per_batch(self, vpls: VPLSet) -> int:
         # The frozen cut entries (~40 bytes each) dominate the memory: even if every point
-        # of a batch reached max_cut_size in every tree, 2^27 entries are ~5 GB.
-        worst = self.max_cut_size * max(1, len(vpls.lights))
-        return int(np.clip((self.batch_size * 64) // worst, 1024, 1 << 16))
+        # of a batch reached max_cut_size in every tree, 2^27 entries are ~5 GB. Stochastic
+        # cuts are small (cut_size): larger batches, fewer kernels (each kernel that calls
+        # the emitters pays their tracing)
+        stochastic = self.estimator == "stochastic"
+        worst = (self.cut_size if stochastic else self.max_cut_size) * max(1, len(vpls.lights))
+        return int(np.clip((self.batch_size * 64) // worst, 1024, 1 << (18 if stochastic else 16)))
 
     def begin_shading(self, scene, vpls, cam) -> None:
         stochastic = self.estimator == "stochastic"
@@ -203,7 +219,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                 self.error_bound, visibility=not stochastic)
         self.search.ray_clock = self._ray_clock
         sampler = StochasticEstimator(self.search, scene, self.standins) if stochastic else None
-        key = (int(self._render_seed) * 0x9E3779B1 + int(self._pass) * 0x85EBCA6B) & 0xFFFFFFFF
+        # the estimator's random key: the render's seed and the pass of each point (the
+        # group's first pass plus the point's sample: see StochasticEstimator.estimate)
+        key = ((int(self._render_seed) * 0x9E3779B1) & 0xFFFFFFFF, int(self._group_start))
         batch = self.points_per_batch(vpls)
         if sampler is not None and self.coherence == "sharing":
             # image blocks of block_size pixels share their centre point's cut
