@@ -46,6 +46,9 @@ from .vpls import SOURCE_DIRECT, PointLights, SceneEmitters
 #: by themselves at the leaves (larger ones keep their VPLs: their leaves' small boxes and
 #: cones are what makes the importance of a big light local)
 EMITTER_LEAF_SIZE = 0.125
+#: share of an emitter leaf's directions drawn by the BSDF (one-sample MIS) at points near
+#: an emitter that Mitsuba samples by area (:meth:`StochasticEstimator._emitter_sample`)
+NEAR_BSDF_SHARE = 0.5
 
 
 def emitter_boxes(emitters: "SceneEmitters", scene_diag: float) -> tuple:
@@ -74,7 +77,12 @@ def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
     keep = np.flatnonzero(~stand)
     idx = np.flatnonzero(stand)
     I = h["intensity"][idx].astype(np.float64)
-    ems, inv = np.unique(em[idx], return_inverse=True)
+    # the stand-ins in the order of their emitters' first VPLs (the process-independent
+    # emitter order), not of the emitters' indices (which change from process to process)
+    ems, first, inv = np.unique(em[idx], return_index=True, return_inverse=True)
+    rank = np.empty(ems.size, np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(ems.size)
+    ems, inv = ems[np.argsort(first, kind="stable")], rank[inv.reshape(-1)]
     power = np.zeros((ems.size, 3))
     np.add.at(power, inv, I)
     best = np.full(ems.size, -1, np.int64)          # each emitter's brightest VPL
@@ -95,12 +103,16 @@ def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
 class StochasticEstimator:
     """Estimates of points from their cuts, one sampled light (and ray) per cut node."""
 
-    def __init__(self, search, scene: "mi.Scene", standins: dict | None = None):
+    def __init__(self, search, scene: "mi.Scene", standins: dict | None = None,
+                 near_mis: bool = True):
         """``standins``: kind -> Bool per light of its tree, whether the light stands for
-        its emitter (:func:`emitter_lights`)."""
+        its emitter (:func:`emitter_lights`); ``near_mis``: whether some of those emitters
+        are sampled by area (not a sphere: Mitsuba samples a sphere by its solid angle,
+        whose weight is bounded), which then get BSDF directions near them."""
         self.search = search
         self.scene = scene
         self.standins = standins or {}
+        self.near_mis = near_mis
 
     #: the pass's term of the random key (``seed * A + pass * PASS_MIX``, wrapping)
     PASS_MIX = 0x85EBCA6B
@@ -112,9 +124,10 @@ class StochasticEstimator:
         what each would have drawn in its own pass. Returns the radiance (Color3f per
         point), the shadow rays per point (UInt32) and the cut size per point.
 
-        One kernel per light kind: for every entry the descent to a light (a symbolic
-        loop), the light's sample (a VPL's ``M G I``, or the emitter's own direction for a
-        leaf that stands for its emitter), its one shadow ray and the sums per point."""
+        After the descent to a light (:meth:`descend`), one kernel per light kind: for
+        every entry the light's sample (a VPL's ``M G I``, or the emitter's own direction
+        for a leaf that stands for its emitter), its one shadow ray and the sums per
+        point."""
         s = self.search
         P = pts.count
         total = dr.zeros(mi.Color3d, P)
@@ -140,7 +153,7 @@ class StochasticEstimator:
             if mask is not None:
                 # the leaves that stand for their emitter: M L_e / (p_light p_e) of a
                 # direction the emitter draws; either way one shadow ray per entry
-                Le, ray_e, active_e = self._emitter_sample(pts, tree.lights, point, light, pdf,
+                Le, ray_e, active_e = self._emitter_sample(pts, tree, point, light, pdf,
                                                            seed, k, standin)
                 L = dr.select(standin, Le, L)
                 ray = dr.select(standin, ray_e, ray)
@@ -152,43 +165,87 @@ class StochasticEstimator:
             dr.eval(total, rays, size)
         return mi.Color3f(total), rays, size
 
-    def _emitter_sample(self, pts: ShadingPoints, lights: PointLights, pt, light, p_light,
-                        seed, key, active):
-        """Per entry, ``M L_e / (p_light p_e)`` of a direction drawn by the emitter of its
-        light (Mitsuba's ``sample_direction``, density ``p_e``), the light drawn with
-        probability ``p_light``; its shadow ray, and whether the ray is to be traced."""
+    def _emitter_sample(self, pts: ShadingPoints, tree, pt, light, p_light, seed, key,
+                        active):
+        """Per entry, ``M L_e / (p_light p_w)`` of one direction w toward the emitter of its
+        light, drawn by the emitter (Mitsuba's ``sample_direction``, density ``p_e``) with
+        probability ``1 - c`` and by the BSDF (density ``p_b``) with probability ``c``:
+        ``p_w = (1 - c) p_e + c p_b`` (one-sample MIS, balance heuristic: unbiased for any
+        ``c`` that depends on the point only). ``c = NEAR_BSDF_SHARE`` within one diagonal
+        of the emitter's box (the leaf's box) when :attr:`near_mis`, 0 elsewhere: near an
+        emitter sampled by area the weight ``A cos cos / d^2`` is unbounded as d -> 0 (a
+        lamp's housing by the light's edge: the Room's fireflies), and the BSDF's share
+        bounds it (``M L_e / p_w <= rho L_e / c`` for a diffuse BSDF). The light is drawn
+        with probability ``p_light``. Returns the estimate, its shadow ray, and whether the
+        ray is to be traced."""
         si = dr.gather(mi.SurfaceInteraction3f, pts.si, pt, active)
         emitter = dr.gather(mi.EmitterPtr, self.scene.emitters_dr(),
-                            dr.gather(mi.UInt32, lights.emitter, light, active), active)
+                            dr.gather(mi.UInt32, tree.lights.emitter, light, active), active)
+        bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt, active)
+        ctx = mi.BSDFContext()
         u = mi.Point2f(mi.sample_tea_float32(seed, key ^ 0x5BD1E995),
                        mi.sample_tea_float32(seed, key ^ 0x27D4EB2F))
-        ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
-        active = mi.Bool(active) & (ds.pdf > 0) & (dr.max(mi.Color3f(spec)) > 0)
-        bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt, active)
-        M = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), active))
-        active &= dr.max(M) > 0
-        return M * mi.Color3f(spec) / p_light, si.spawn_ray_to(ds.p), active
+        if not self.near_mis:
+            ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
+            M = mi.Color3f(bsdf.eval(ctx, si, si.to_local(ds.d), active))
+            active = mi.Bool(active) & (ds.pdf > 0) & (dr.max(mi.Color3f(spec)) > 0) & \
+                (dr.max(M) > 0)
+            return M * mi.Color3f(spec) / p_light, si.spawn_ray_to(ds.p), active
+        lo = dr.gather(mi.Vector3f, tree.bmin, light, active)
+        hi = dr.gather(mi.Vector3f, tree.bmax, light, active)
+        gap = dr.norm(dr.maximum(dr.maximum(lo - si.p, si.p - hi), 0.0))
+        c = dr.select(gap < dr.norm(hi - lo), NEAR_BSDF_SHARE, 0.0)
+        by_bsdf = mi.Bool(active) & (mi.sample_tea_float32(seed, key ^ 0x165667B1) < c)
+        by_em = mi.Bool(active) & ~by_bsdf
+        ds, spec = emitter.sample_direction(si, u, by_em)     # spec = L_e / p_e
+        Le, p_e = mi.Color3f(spec) * ds.pdf, mi.Float(ds.pdf)
+        # a BSDF direction: the emitter's point where it hits the emitter first, if it does
+        bs, _ = bsdf.sample(ctx, si, mi.sample_tea_float32(seed, key ^ 0x3C6EF372), u, by_bsdf)
+        hit = self.scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)),
+                                       mi.RayFlags.Minimal | mi.RayFlags.ShadingFrame, False,
+                                       by_bsdf)
+        by_bsdf &= hit.emitter(self.scene, by_bsdf) == emitter
+        ds = dr.select(by_bsdf, mi.DirectionSample3f(self.scene, hit, si), ds)
+        Le = dr.select(by_bsdf, mi.Color3f(emitter.eval_direction(si, ds, by_bsdf)), Le)
+        p_e = dr.select(by_bsdf, emitter.pdf_direction(si, ds, by_bsdf), p_e)
+        active = by_em | by_bsdf
+        M, p_b = bsdf.eval_pdf(ctx, si, si.to_local(ds.d), active)
+        M = mi.Color3f(M)
+        p_w = (1 - c) * p_e + c * p_b
+        active &= (p_e > 0) & (p_w > 0) & (dr.max(M) > 0) & (dr.max(Le) > 0)
+        # (a BSDF direction's shadow ray re-tests the segment its intersection found clear)
+        return M * Le / (p_w * p_light), si.spawn_ray_to(ds.p), active
 
     def descend(self, tree, pdata: dict, point, node, seed, key):
-        """A light below each entry's node and its probability (see the module doc): one
-        symbolic loop over the levels, the walk of every entry in one kernel."""
-        s = self.search
-        n_lights = dr.opaque(mi.UInt32, tree.n_lights)   # (a literal: a kernel per tree)
+        """A light below each entry's node and its probability (see the module doc).
 
-        def step(cur, pdf, level):
-            left = dr.gather(mi.UInt32, tree.left, cur)
-            right = dr.gather(mi.UInt32, tree.right, cur)
-            wl = s.importance(tree, pdata, point, left)
-            wr = s.importance(tree, pdata, point, right)
+        A wavefront over the levels: each step takes the entries still at inner nodes
+        (compressed), so every lane of a kernel does work. (A symbolic loop over the
+        levels, the walk of every entry in one kernel, was measured slower on the CPU: the
+        entries' walks differ in length and a SIMD packet runs to its longest.)"""
+        s = self.search
+        cur = mi.UInt32(node)
+        pdf = dr.full(mi.Float, 1.0, dr.width(node))
+        dr.eval(cur, pdf, key)
+        n_lights = dr.opaque(mi.UInt32, tree.n_lights)   # (a literal: a kernel per tree)
+        idx = dr.compress(cur >= n_lights)               # the entries at inner nodes
+        level = 0
+        while dr.width(idx):
+            pt, at = dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, cur, idx)
+            left = dr.gather(mi.UInt32, tree.left, at)
+            right = dr.gather(mi.UInt32, tree.right, at)
+            wl = s.importance(tree, pdata, pt, left)
+            wr = s.importance(tree, pdata, pt, right)
             # both 0: neither child can contribute, either will do
             pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
-            go_left = mi.sample_tea_float32(seed, key + level * 0x632BE5AB) < pl
-            return (dr.select(go_left, left, right), pdf * dr.select(go_left, pl, 1 - pl),
-                    level + 1)
-
-        n = dr.width(node)
-        cur, pdf, _ = dr.while_loop(
-            state=(mi.UInt32(node), dr.full(mi.Float, 1.0, n), dr.zeros(mi.UInt32, n)),
-            cond=lambda cur, pdf, level: cur >= n_lights, body=step,
-            labels=("cur", "pdf", "level"), label="stochastic.descend")
+            u = mi.sample_tea_float32(dr.gather(mi.UInt32, seed, idx),
+                                      dr.gather(mi.UInt32, key, idx) +
+                                      dr.opaque(mi.UInt32, (level * 0x632BE5AB) & 0xFFFFFFFF))
+            go_left = u < pl
+            dr.scatter(cur, dr.select(go_left, left, right), idx)
+            dr.scatter(pdf, dr.gather(mi.Float, pdf, idx) * dr.select(go_left, pl, 1 - pl), idx)
+            dr.eval(cur, pdf)
+            idx = dr.gather(mi.UInt32, idx, dr.compress(dr.gather(mi.UInt32, cur, idx)
+                                                        >= n_lights))
+            level += 1
         return cur, pdf

@@ -257,6 +257,9 @@ class SceneEmitters:
     hi: np.ndarray
     fixed: dict              #: kind -> (p, n, I, emitter) of the seedless VPLs, in order
     emitters_dr: object      #: ``scene.emitters_dr()``
+    #: per emitter index: its shape is sampled by area (not a sphere, which Mitsuba samples
+    #: by its solid angle)
+    by_area: np.ndarray = None
 
     @classmethod
     def of(cls, scene: "mi.Scene") -> "SceneEmitters":
@@ -282,10 +285,12 @@ class SceneEmitters:
         lo = np.zeros((E, 3), np.float32)
         hi = np.zeros((E, 3), np.float32)
         for i, k in enumerate(keys):
-            if emitters[i].get_shape() is not None:
+            if k[5]:                            # (a shape's surface area: it has one)
                 lo[i], hi[i] = k[3], k[4]
-        self = cls(order, kind, weight, lo, hi, {}, scene.emitters_dr())
-        self.fixed = self._fixed(scene, emitters)
+        shapes = [e.get_shape() for e in emitters]
+        by_area = np.array([s is not None and s.class_name() != "Sphere" for s in shapes])
+        self = cls(order, kind, weight, lo, hi, {}, scene.emitters_dr(), by_area)
+        self.fixed = self._fixed(scene, np.array([k[6] for k in keys]).reshape(E, 4, 4))
         return self
 
     def in_order(self, kind: str) -> np.ndarray:
@@ -296,8 +301,9 @@ class SceneEmitters:
         """The emitters of ``index`` (indices into ``scene.emitters()``) as one array."""
         return dr.gather(mi.EmitterPtr, self.emitters_dr, u32(index))
 
-    def _fixed(self, scene, emitters) -> dict:
-        """The point/spot and directional VPLs (no random numbers: once per scene)."""
+    def _fixed(self, scene, to_world: np.ndarray) -> dict:
+        """The point/spot and directional VPLs (no random numbers: once per scene);
+        ``to_world``: (E,4,4) the emitters' transforms."""
         out = {}
         center = scene.bbox().center()
         pts = self.in_order("point")
@@ -307,8 +313,7 @@ class SceneEmitters:
             m = pts.size
             ep = self.ptrs(pts)
             ps, _ = ep.sample_position(0.0, mi.Point2f(0.5, 0.5))
-            axis = np.stack([np.asarray(emitters[i].world_transform() @ mi.Vector3f(0, 0, 1),
-                                        np.float32).ravel() for i in pts])
+            axis = to_world[pts, :3, 2].astype(np.float32)     # the local z axis
             axis /= np.linalg.norm(axis, axis=1, keepdims=True)
             it = dr.zeros(mi.Interaction3f, m)
             it.p = ps.p + vec3(mi.Vector3f, axis)

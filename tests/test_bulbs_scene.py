@@ -140,3 +140,47 @@ def test_renders_with_path_and_lightcuts(loaded, name):
     img = np.array(integ.render(scene, scene.sensors()[0], seed=0, spp=1))
     assert img.shape == (12, 16, 3) and np.isfinite(img).all() and img.mean() > 0.05
     assert integ.stats["vpls_by_source"]["area"] == 8 * N_BULBS
+
+
+def test_vpls_of_thousands_of_emitters_in_a_few_kernels(loaded):
+    """VPL generation samples all the emitters of a kind in one call over an array of
+    emitters, not one call per emitter: a pass of the 2,194 bulbs (direct and indirect
+    VPLs) launches a few dozen kernels at most, with the same VPLs per seed; and a render
+    of pass-independent lights (emitter leaves) generates its VPLs once, not per pass."""
+    import drjit as dr
+
+    from lightcuts_mi import vpls as V
+    from lightcuts_mi.integrators import base
+
+    opts = V.VPLOptions(area_vpls=8, indirect_vpls=512, indirect_depth=2)
+
+    def kernels(scene):
+        em = V.SceneEmitters.of(scene)
+        V.generate_vpls(scene, opts, em)
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            dr.kernel_history()                   # (clears it)
+            vpls = V.generate_vpls(scene, opts, em)
+            return vpls, len(dr.kernel_history())
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+    scene = loaded["bulbs"]
+    a, launched = kernels(scene)
+    _, launched_one = kernels(loaded["bulbs_mesh"])   # the same street, one emitter
+    assert a.counts["area"] == 8 * N_BULBS and a.counts["indirect"] > 0
+    assert launched <= launched_one + 10, (launched, launched_one)
+    b = V.generate_vpls(scene, opts)              # (the emitters read anew)
+    for kind in a.lights:
+        ha, hb = a.lights[kind].numpy(), b.lights[kind].numpy()
+        assert all(np.array_equal(ha[k], hb[k]) for k in ha)
+
+    calls = []
+    gen = base.generate_vpls
+    base.generate_vpls = lambda *args: calls.append(1) or gen(*args)
+    try:
+        integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "area_vpls": 8})
+        integ.render(scene, seed=0, spp=3)
+    finally:
+        base.generate_vpls = gen
+    assert integ.pass_independent and len(calls) == 1

@@ -20,11 +20,18 @@ import lightcuts_scenes
 from lightcuts_mi.scene_io import load_scene
 lightcuts_scenes.ensure_for(sys.argv[2])
 out = {}
-for mode in ("none", "spatial"):
+MODES = {"none": {}, "spatial": {"coherence": "spatial"},
+         # emitter leaves, fresh indirect VPLs per pass
+         "stochastic": {"coherence": "spatial", "estimator": "stochastic", "spp": 2},
+         # emitter leaves only: pass-independent lights, the passes shaded together
+         "stochastic-leaves": {"estimator": "stochastic", "indirect_vpls": 0, "spp": 3}}
+for mode, p in MODES.items():
+    p = dict(p)
+    spp = p.pop("spp", 1)
     scene = load_scene(sys.argv[2], res=(32, 24))   # each load: its own emitter order
-    integ = mi.load_dict({"type": "lightcuts", "coherence": mode, "area_vpls": 256,
-                          "indirect_vpls": 1024, "vpl_seed": 7})
-    img = np.array(integ.render(scene, seed=3, spp=1))
+    integ = mi.load_dict({"type": "lightcuts", "area_vpls": 256, "indirect_vpls": 1024,
+                          "vpl_seed": 7, **p})
+    img = np.array(integ.render(scene, seed=3, spp=spp))
     h = hashlib.sha256()
     for kind, lights in sorted(integ.vpls(scene).lights.items()):
         for v in (lights.p, lights.n, lights.intensity, lights.clamp):
@@ -48,7 +55,7 @@ def test_same_seed_same_vpls_and_image_in_two_processes(name):
     (measured: 3 loads, 3 orders); each process loads the scene once per mode."""
     a, b = _run(os.path.join(SCENES, name)), _run(os.path.join(SCENES, name))
     assert a["none"]["vpls"] == a["spatial"]["vpls"]   # two loads in one process
-    for mode in ("none", "spatial"):
+    for mode in a:
         assert a[mode]["n_vpls"] == b[mode]["n_vpls"]
         assert a[mode]["vpls"] == b[mode]["vpls"], f"{name} {mode}: VPLs differ"
         assert a[mode]["image"] == b[mode]["image"], f"{name} {mode}: images differ"

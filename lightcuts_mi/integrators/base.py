@@ -168,9 +168,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         accumulate(image, batch, radiance, splat)
                         dr.eval(image)
                         done += batch.count
-                        # (in passes of 1/1000: a camera group's points may be many passes')
-                        report("shading", 1000 * p + 1000 * cam.spp * done // max(n_all, 1),
-                               1000 * spp)
+                        # shading points, of an estimated total (the passes left have as
+                        # many points per pass as this camera pass: exact at the end)
+                        left = n_points + (int(spp) - p) * n_all // cam.spp
+                        report("shading", n_points + done, max(left, n_points + done))
                 self.end_pass()
                 n_points += done
                 times["time_shading_s"] += _now() - ts

@@ -165,12 +165,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.trees: dict = {}
         self.standins: dict = {}   #: kind -> which lights of its tree stand for their emitter
         self._materials = None     #: (id(scene), material table) of the last scene
+        self._near_mis = False     #: some emitter leaf's emitter is sampled by area
         self.aov_images: dict = {}
 
     # ---------------------------------------------------------------- trees
     def _prepare_lights(self, scene, vpls: VPLSet) -> None:
         self.trees = {}
         self.standins = {}
+        self._near_mis = False
         for kind, lights in vpls.lights.items():
             leaves = np.zeros(0)
             if self.estimator == "stochastic" and self.emitter_leaves and kind == "oriented":
@@ -183,6 +185,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
             if leaves.size:
                 tree = widen_leaves(tree, leaves, lo, hi)
                 self.standins[kind] = standin
+                # (the emitter-leaf sample's BSDF share near emitters sampled by area)
+                emitter = np.asarray(lights.emitter, np.int64)[leaves]
+                self._near_mis |= bool(self.scene_emitters(scene).by_area[emitter].any())
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.pass_independent = not self.vpl_options.fresh_vpls or all(
             self._seedless(scene, k, t.lights) for k, t in self.trees.items())
@@ -218,7 +223,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                 self.cut_size if stochastic else self.max_cut_size,
                                 self.error_bound, visibility=not stochastic)
         self.search.ray_clock = self._ray_clock
-        sampler = StochasticEstimator(self.search, scene, self.standins) if stochastic else None
+        sampler = StochasticEstimator(self.search, scene, self.standins, self._near_mis) \
+            if stochastic else None
         # the estimator's random key: the render's seed and the pass of each point (the
         # group's first pass plus the point's sample: see StochasticEstimator.estimate)
         key = ((int(self._render_seed) * 0x9E3779B1) & 0xFFFFFFFF, int(self._group_start))
