@@ -9,8 +9,8 @@ git worktree under ``$TMPDIR/lightcuts_bench_worktrees/<sha[:12]>`` (reused); ``
 to this script's own checkout, working tree as it is. Every measurement is a fresh child
 process that imports the package of one checkout (checked by ``lightcuts_mi.__file__``),
 loads the same scene file (this checkout's), renders once untimed (kernel compilation),
-then times one ``mi.render`` (spp 1, seed 0) with a new integrator: VPL generation, tree
-build, camera pass and shading. Rounds alternate the commits (old-new, then new-old) and
+then times one ``mi.render`` (``--spp``, default 1; seed 0) with a new integrator: VPL
+generation, tree build, camera pass and shading. Rounds alternate the commits (old-new, then new-old) and
 the tables show medians per (commit, mode, resolution).
 
 "The same cuts": both commits get the same VPL parameters; the new one also those of
@@ -109,7 +109,7 @@ def child(job: dict) -> dict:
     integ = make()                                         # VPLs and trees again
     dr.sync_thread()
     t0, c0 = time.perf_counter(), time.process_time()
-    img = mi.render(scene, integrator=integ, spp=1, seed=0)
+    img = mi.render(scene, integrator=integ, spp=job.get("spp", 1), seed=0)
     dr.eval(img)
     dr.sync_thread()
     out["wall_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
@@ -119,7 +119,7 @@ def child(job: dict) -> dict:
     except Exception:   # (a commit without the ray clock)
         clocked = None
     if clocked is not None:
-        mi.render(scene, integrator=clocked, spp=1, seed=0)
+        mi.render(scene, integrator=clocked, spp=job.get("spp", 1), seed=0)
         out["time_rays_s"] = clocked.stats["time_rays_s"]
         out["clocked_total_s"] = clocked.stats["time_total_s"]
     out["clusters"] = integ.stats.get("spatial", {}).get("clusters")
@@ -176,7 +176,8 @@ def image_diff(a_path: str, b_path: str) -> tuple[float, float]:
 
 def summarize(runs: list[dict], t_ray: float) -> dict:
     med = lambda k: statistics.median(r[k] for r in runs)  # noqa: E731
-    s = {k: med(k) for k in ("wall_s", "cpu_s", "time_shading_s")}
+    s = {k: med(k) for k in ("wall_s", "cpu_s", "time_vpls_s", "time_prepare_s", "time_camera_s",
+                             "time_shading_s")}
     s.update({k: runs[0][k] for k in ("shadow_rays", "nodes_evaluated", "vpl_sha")})
     s["counts_stable"] = len({(r["shadow_rays"], r["nodes_evaluated"]) for r in runs}) == 1
     s["ray_share_est"] = s["shadow_rays"] * t_ray / s["wall_s"]
@@ -196,6 +197,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("--res", nargs="+", default=["320x240", "1024x768"])
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--spp", type=int, default=1, help="samples (passes) of the timed render")
+    p.add_argument("--vpls", type=json.loads, default=VPLS,
+                   help=f"VPL parameters as JSON (default: the Room's, {json.dumps(VPLS)})")
     p.add_argument("--ray-cost-rays", type=int, default=1 << 20)
     p.add_argument("--no-compat", action="store_true", help="the new commit's own defaults")
     p.add_argument("-o", "--output", help="rows as JSON (or .csv)")
@@ -209,14 +213,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     trees = {"old": checkout(args.old), "new": checkout(args.new)}
     scene = os.path.abspath(args.scene)
     print(f"old {trees['old'][1]} ({trees['old'][0]})\nnew {trees['new'][1]}\nscene {scene}  "
-          f"VPLs {VPLS}\nnew-commit compat: {'off' if args.no_compat else COMPAT}", flush=True)
+          f"VPLs {args.vpls}  spp {args.spp}\nnew-commit compat: {'off' if args.no_compat else COMPAT}", flush=True)
     tmp = tempfile.mkdtemp(prefix="bench_engine_")
     rows: list[dict] = []
     try:
         for res in args.res:
             wh = [int(v) for v in res.lower().split("x")]
             probe = spawn({"kind": "probe", "tree": trees["new"][0], "scene": scene, "res": wh,
-                           "params": VPLS, "rays": args.ray_cost_rays})
+                           "params": args.vpls, "rays": args.ray_cost_rays})
             print(f"\n{res}: ray_test {probe['t_ray'] * 1e9:.1f} ns/ray; emitter order (new) "
                   f"{probe['emitters']}", flush=True)
             runs: dict = {(c, m): [] for c in trees for m in args.modes}
@@ -226,10 +230,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
                         bounded = MODES[m].get("estimator", "bounded") == "bounded"
                         compat = {} if c == "old" or args.no_compat or not bounded else \
                             {**COMPAT["*"], **COMPAT.get(MODES[m]["coherence"], {})}
-                        params = {**VPLS, **MODES[m], **compat}
+                        params = {**args.vpls, **MODES[m], **compat}
                         runs[c, m].append(spawn({
                             "kind": "render", "tree": trees[c][0], "scene": scene, "res": wh,
-                            "params": params, "emitters": probe["emitters"],
+                            "params": params, "emitters": probe["emitters"], "spp": args.spp,
                             "prefix": os.path.join(tmp, f"{res}_{m}_{c}_{r}")}))
                         got = runs[c, m][-1]
                         print(f"  round {r} {m:>18} {c}: " + (f"skipped ({got['skipped']})"
@@ -261,6 +265,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                                    "old_time_shading_s", "new_time_shading_s", "speedup_shading",
                                    "speedup_cpu", "old_ray_share", "new_ray_share",
                                    "new_ray_share_est"), widths={"mode": 18})
+            print_rows(here, cols=("mode", *(f"{c}_time_{ph}_s" for ph in ("vpls", "prepare",
+                                                                         "camera", "shading")
+                                             for c in ("old", "new"))), widths={"mode": 18})
             print_rows(here, cols=("mode", "old_nodes_evaluated", "new_nodes_evaluated",
                                    "old_shadow_rays", "new_shadow_rays", "same_counts",
                                    "same_vpls", "img_rel_mean", "img_rel_max", "note"),

@@ -9,7 +9,8 @@ of a ``2``-spp render over ``6 x pixels x mean cut nodes``; ``path``'s marginal 
 sample is ``(t(64 spp) - t(16 spp)) / (48 x pixels)`` at the ``max_depth`` of the
 estimator's light (2: direct only; ``indirect_depth + 2`` with indirect VPLs). The ratio
 (lightcuts over path) is the issue's target (<= 2). The 4-spp render's phases give the
-share of VPL generation and light trees in it (the per-pass set-up; target <= 10%).
+share of VPL generation and light trees in it (the per-pass set-up; target <= 10%): of the
+integrator that rendered before (its per-scene tables kept), and of a new integrator.
 
 Every measurement is a fresh child process (of this checkout, or of ``--old`` as a git
 worktree, as in ``bench_engine.py``): it loads the scene, renders once untimed (kernel
@@ -67,6 +68,17 @@ def child(job: dict) -> dict:
             row.update({k: s[k] for k in ("avg_cut_size", "shading_points", "time_vpls_s",
                                           "time_prepare_s", "time_camera_s", "time_shading_s")})
         out[str(spp)] = row
+    if job["params"]["type"] == "lightcuts":
+        # the set-up share of a 4-spp render by a new integrator (which reads the scene's
+        # emitters and materials again, once)
+        fresh = mi.load_dict(job["params"])
+        dr.sync_thread()
+        t0 = time.perf_counter()
+        dr.eval(mi.render(scene, integrator=fresh, spp=4, seed=2))
+        dr.sync_thread()
+        s = fresh.stats
+        out["fresh4"] = {"wall_s": time.perf_counter() - t0,
+                         "setup_s": s["time_vpls_s"] + s["time_prepare_s"]}
     return out
 
 
@@ -119,20 +131,23 @@ def main(argv: list[str] | None = None) -> list[dict]:
             cut = med(c, 8, "avg_cut_size")
             t_light = (med(c, 8) - med(c, 2)) / (6 * px * cut)
             setup = (med(c, 4, "time_vpls_s") + med(c, 4, "time_prepare_s")) / med(c, 4)
+            fresh = statistics.median(x["fresh4"]["setup_s"] / x["fresh4"]["wall_s"]
+                                      for x in runs[c])
             rows.append({"scene": name, "resolution": res, "config": c, "max_depth": depth,
                          "t2_s": med(c, 2), "t4_s": med(c, 4), "t8_s": med(c, 8),
                          "mean_cut": cut, "ns_per_light_sample": t_light * 1e9,
                          "path_t16_s": med("path", 16), "path_t64_s": med("path", 64),
                          "path_ns_per_sample": t_path * 1e9,
                          "ratio_vs_path": t_light / t_path,
-                         "setup_share_4spp": setup,
+                         "setup_share_4spp": setup, "setup_share_4spp_new_integrator": fresh,
                          **{f"{k}_4spp": med(c, 4, k) for k in (
                              "time_vpls_s", "time_prepare_s", "time_camera_s",
                              "time_shading_s")}})
         print_rows([r for r in rows if r["scene"] == name and r["resolution"] == res],
                    cols=("scene", "resolution", "config", "t2_s", "t8_s", "mean_cut",
                          "ns_per_light_sample", "path_ns_per_sample", "ratio_vs_path",
-                         "setup_share_4spp"), widths={"config": 15})
+                         "setup_share_4spp", "setup_share_4spp_new_integrator"),
+                   widths={"config": 15})
     if args.output:
         print("rows:", write_rows(args.output, rows))
     return rows

@@ -65,7 +65,9 @@ VPL_PARAMS = Schema(
           "sample per pixel; each pass after the first draws its own VPLs (new seed; the "
           "indirect clamp distance shrinks as ``(pass + 1)^(-1/6)``), so the average "
           "converges to the emitters' own light; false: every pass uses pass 0's VPLs "
-          "(their exact sum, e.g. to test against)"),
+          "(their exact sum, e.g. to test against). Lights that no pass draws anew (emitter "
+          "leaves, point, spot and directional emitters) are pass 0's in every pass, and "
+          "then the passes of a camera pass are shaded together"),
 )
 
 

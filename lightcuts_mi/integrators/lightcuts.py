@@ -113,7 +113,9 @@ SCHEMA = Schema(
           "emitter (box diagonal at most 1/8 of the scene's) are one tree leaf that stands "
           "for the emitter, which samples its own direction when drawn "
           "(``sample_direction``, as ``path`` does): direct light converges to the emitters' "
-          "own integral without the near-field 1/d^2 of point lights"),
+          "own integral without the near-field 1/d^2 of point lights; within one box "
+          "diagonal of an emitter sampled by area (not a sphere), half its directions are "
+          "the BSDF's (one-sample MIS), which bounds the near field's weight"),
     VPL_PARAMS, RENDER_PARAMS,
     Param("time_rays", bool, False, "profiling: time the shadow rays alone (statistic "
           "``time_rays_s``, the ray-tracing share of the render); it splits the evaluation "
