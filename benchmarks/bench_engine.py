@@ -63,21 +63,29 @@ def _signature(emitters) -> list:
             for e in emitters]
 
 
-def child(job: dict) -> dict:
-    """One measurement in this process (imports the checkout ``job['tree']``)."""
-    sys.path.insert(0, job["tree"])
+def import_checkout(tree: str):
+    """``lightcuts_mi`` of the checkout ``tree`` in this (child) process, on the CPU
+    variant; exits if another copy of the package was imported."""
+    sys.path.insert(0, tree)
     import lightcuts_mi
     import mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
+    want = os.path.realpath(os.path.join(tree, "lightcuts_mi", "__init__.py"))
+    if os.path.realpath(lightcuts_mi.__file__) != want:
+        raise SystemExit(f"imported {lightcuts_mi.__file__}, expected {want}")
+    return lightcuts_mi
+
+
+def child(job: dict) -> dict:
+    """One measurement in this process (imports the checkout ``job['tree']``)."""
+    lightcuts_mi = import_checkout(job["tree"])
+    import mitsuba as mi
     import drjit as dr
     import numpy as np
     import time
     from lightcuts_mi import vpls as vmod
     from lightcuts_mi.scene_io import load_scene
 
-    want = os.path.realpath(os.path.join(job["tree"], "lightcuts_mi", "__init__.py"))
-    if os.path.realpath(lightcuts_mi.__file__) != want:
-        raise SystemExit(f"imported {lightcuts_mi.__file__}, expected {want}")
     out = {"file": lightcuts_mi.__file__}
     if job["kind"] == "probe":
         from lightcuts_mi import bench
@@ -221,8 +229,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
             wh = [int(v) for v in res.lower().split("x")]
             probe = spawn({"kind": "probe", "tree": trees["new"][0], "scene": scene, "res": wh,
                            "params": args.vpls, "rays": args.ray_cost_rays})
+            em = probe["emitters"]
             print(f"\n{res}: ray_test {probe['t_ray'] * 1e9:.1f} ns/ray; emitter order (new) "
-                  f"{probe['emitters']}", flush=True)
+                  f"{em if len(em) <= 8 else f'{em[:2]} ... ({len(em)} emitters)'}", flush=True)
             runs: dict = {(c, m): [] for c in trees for m in args.modes}
             for r in range(args.repeats):
                 for i, m in enumerate(args.modes):

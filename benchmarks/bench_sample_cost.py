@@ -27,7 +27,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_engine import ROOT, checkout, spawn  # noqa: E402  (the side-by-side harness)
+from bench_engine import ROOT, checkout, import_checkout, spawn  # noqa: E402  (the harness)
 
 #: scene -> VPL parameters of the stochastic renders (the scenes' intended counts)
 VPLS = {"room": {"area_vpls": 1024, "indirect_vpls": 32000, "indirect_depth": 1},
@@ -39,18 +39,13 @@ SPP = {"lightcuts": (2, 4, 8), "path": (16, 64)}
 
 def child(job: dict) -> dict:
     """Renders of one integrator at each spp of ``job['spps']`` after a warm-up."""
-    sys.path.insert(0, job["tree"])
-    import lightcuts_mi
+    import_checkout(job["tree"])
     import mitsuba as mi
-    mi.set_variant("llvm_ad_rgb")
     import drjit as dr
     import time
     from lightcuts_mi import bench
     from lightcuts_mi.scene_io import load_scene
 
-    want = os.path.realpath(os.path.join(job["tree"], "lightcuts_mi", "__init__.py"))
-    if os.path.realpath(lightcuts_mi.__file__) != want:
-        raise SystemExit(f"imported {lightcuts_mi.__file__}, expected {want}")
     bench.ensure_scene(job["scene"])
     scene = load_scene(job["scene"], res=tuple(job["res"]))
     integ = mi.load_dict(job["params"])

@@ -214,9 +214,9 @@ def _emitter_key(e, probe: bool) -> tuple:
     """A key of an emitter that does not depend on the order in which the scene was loaded:
     kind, id, class, bounding box, surface area, transform, sampling weight; with ``probe``
     also its radiance at one position / direction (to order emitters of equal geometry)."""
-    def nums(v):
-        return tuple(float(x) for x in np.nan_to_num(np.asarray(v, np.float64).ravel(),
-                                                     posinf=3e38, neginf=-3e38))
+    def nums(v):   # (as np.nan_to_num(posinf=3e38, neginf=-3e38); faster on a few values)
+        return tuple(0.0 if x != x else 3e38 if x == np.inf else -3e38 if x == -np.inf else x
+                     for x in np.asarray(v, np.float64).ravel().tolist())
     bb = e.bbox()
     shape = e.get_shape()
     key = (_emitter_kind(e), e.id(), e.class_name(), nums(bb.min), nums(bb.max),
