@@ -24,11 +24,15 @@ is ``M L_e V / (p(leaf) p(w))`` with the direction w drawn by the emitter itself
 (they only place the leaf's representative for the cut selection), and the tree has one
 leaf per bulb instead of one per VPL. (Multiple importance sampling of these leaves with
 one BSDF sample per point was tried and measured worse on the bulb street: the rare BSDF
-hits of small bulbs add more variance than they remove.)
+hits of small bulbs add more variance than they remove.) Only near an emitter that
+Mitsuba samples by area does a leaf draw some of its directions by the BSDF
+(:meth:`StochasticEstimator._emitter_sample`): there area sampling alone is unbounded.
 
 The random number of each (point, node) entry, and of each level of its descent, is a
-hash of the point's pixel, the node, the level and the render key (seed, pass): the same
-seed gives the same image, and the estimate of a point does not depend on the batch.
+hash of the point's pixel, the node, the level and the render key (seed, the point's
+pass): the same seed gives the same image, and the estimate of a point does not depend on
+the batch, nor on whether its pass is shaded alone or with the other passes of its camera
+pass (pass-independent lights: ``integrators.base``).
 """
 from __future__ import annotations
 
