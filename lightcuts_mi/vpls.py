@@ -210,19 +210,22 @@ def _np3(v, n: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(a, (n, 3))) if n is not None else a
 
 
-def _emitter_key(e, probe: bool) -> tuple:
+def _emitter_key(e, level: int = 0) -> tuple:
     """A key of an emitter that does not depend on the order in which the scene was loaded:
-    kind, id, class, bounding box, surface area, transform, sampling weight; with ``probe``
-    also its radiance at one position / direction (to order emitters of equal geometry)."""
-    def nums(v):   # (as np.nan_to_num(posinf=3e38, neginf=-3e38); faster on a few values)
+    kind, id, class, bounding box, surface area, sampling weight; ``level`` 1 adds its
+    transform, 2 also its radiance at one position / direction (for emitters that the
+    previous level leaves equal: :meth:`SceneEmitters.of` asks for them only then)."""
+    def nums(v):   # (as np.nan_to_num(posinf=3e38, neginf=-3e38))
         return tuple(0.0 if x != x else 3e38 if x == np.inf else -3e38 if x == -np.inf else x
-                     for x in np.asarray(v, np.float64).ravel().tolist())
+                     for x in v)
     bb = e.bbox()
     shape = e.get_shape()
-    key = (_emitter_kind(e), e.id(), e.class_name(), nums(bb.min), nums(bb.max),
-           nums(shape.surface_area()) if shape is not None else (),
-           nums(e.world_transform().matrix), float(e.sampling_weight()))
-    if probe:
+    key = (_emitter_kind(e), e.id(), e.class_name(), nums(list(bb.min)), nums(list(bb.max)),
+           nums([float(shape.surface_area()[0])]) if shape is not None else (),
+           float(e.sampling_weight()))
+    if level >= 1:
+        key += (nums(np.asarray(e.world_transform().matrix, np.float64).ravel().tolist()),)
+    if level >= 2:
         if shape is not None:
             ps, _ = e.sample_position(0.0, mi.Point2f(0.5, 0.5))
             si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
@@ -231,7 +234,7 @@ def _emitter_key(e, probe: bool) -> tuple:
         else:
             it = dr.zeros(mi.Interaction3f)
             _, v = e.sample_direction(it, mi.Point2f(0.5, 0.5))
-        key += (nums(mi.Color3f(v)),)
+        key += (nums(np.asarray(mi.Color3f(v), np.float64).ravel().tolist()),)
     return key
 
 
@@ -270,10 +273,14 @@ class SceneEmitters:
         if E == 0:
             raise ValueError("the scene has no emitters: add an area, point, spot, directional, "
                              "envmap or constant emitter")
-        keys = [_emitter_key(e, False) for e in emitters]
-        if len(set(keys)) < len(keys):
-            tied = {k for k in keys if keys.count(k) > 1}
-            keys = [k + _emitter_key(e, True)[-1:] if k in tied else k
+        keys = [_emitter_key(e) for e in emitters]
+        for level in (1, 2):   # more of the emitters that tie (equal keys are interchangeable)
+            if len(set(keys)) == len(keys):
+                break
+            count = {}
+            for k in keys:
+                count[k] = count.get(k, 0) + 1
+            keys = [_emitter_key(e, level) if count[k] > 1 else k
                     for k, e in zip(keys, emitters)]
         order = np.array(sorted(range(E), key=lambda i: keys[i]), np.int64)
         kind = np.array([k[0] for k in keys])
@@ -283,7 +290,7 @@ class SceneEmitters:
             raise ValueError(f"emitter {bad[0]} ({e.class_name()}, id {e.id()!r}) is of a kind "
                              "lightcuts_mi cannot convert to VPLs; accepted: area, point, spot, "
                              "directional, envmap, constant")
-        weight = np.array([k[7] for k in keys], np.float64)
+        weight = np.array([k[6] for k in keys], np.float64)
         lo = np.zeros((E, 3), np.float32)
         hi = np.zeros((E, 3), np.float32)
         for i, k in enumerate(keys):
@@ -292,7 +299,7 @@ class SceneEmitters:
         shapes = [e.get_shape() for e in emitters]
         by_area = np.array([s is not None and s.class_name() != "Sphere" for s in shapes])
         self = cls(order, kind, weight, lo, hi, {}, scene.emitters_dr(), by_area)
-        self.fixed = self._fixed(scene, np.array([k[6] for k in keys]).reshape(E, 4, 4))
+        self.fixed = self._fixed(scene, emitters)
         return self
 
     def in_order(self, kind: str) -> np.ndarray:
@@ -303,9 +310,8 @@ class SceneEmitters:
         """The emitters of ``index`` (indices into ``scene.emitters()``) as one array."""
         return dr.gather(mi.EmitterPtr, self.emitters_dr, u32(index))
 
-    def _fixed(self, scene, to_world: np.ndarray) -> dict:
-        """The point/spot and directional VPLs (no random numbers: once per scene);
-        ``to_world``: (E,4,4) the emitters' transforms."""
+    def _fixed(self, scene, emitters: list) -> dict:
+        """The point/spot and directional VPLs (no random numbers: once per scene)."""
         out = {}
         center = scene.bbox().center()
         pts = self.in_order("point")
@@ -315,7 +321,9 @@ class SceneEmitters:
             m = pts.size
             ep = self.ptrs(pts)
             ps, _ = ep.sample_position(0.0, mi.Point2f(0.5, 0.5))
-            axis = to_world[pts, :3, 2].astype(np.float32)     # the local z axis
+            to_world = np.stack([np.asarray(emitters[i].world_transform().matrix,
+                                            np.float64).reshape(4, 4) for i in pts])
+            axis = to_world[:, :3, 2].astype(np.float32)     # the local z axis
             axis /= np.linalg.norm(axis, axis=1, keepdims=True)
             it = dr.zeros(mi.Interaction3f, m)
             it.p = ps.p + vec3(mi.Vector3f, axis)

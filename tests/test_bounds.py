@@ -483,3 +483,20 @@ def test_point_material_gather_and_lookup():
     b = np3(B.m_upper(pm_sel, z, z, bmin, bmax))
     np.testing.assert_array_equal(a, b)
     assert np.isposinf(a[2]).all() and np.isfinite(a[0]).all()
+
+
+def test_material_table_holds_every_shapes_bsdf():
+    """The table holds each plain shape's BSDF (read from the shape, not traversed), once
+    per BSDF however many shapes share it. (The BSDFs of shapes inside a shape group are
+    not reached: Mitsuba's instance exposes only its transform; their points are bounded
+    by +inf, as any unknown BSDF's.)"""
+    shared = {"type": "roughconductor", "alpha": 0.2, "id": "metal"}
+    scene = mi.load_dict({
+        "type": "scene", "metal": shared,
+        **{f"ball{i}": {"type": "sphere", "center": [3.0 * i, 0, 0],
+                        "bsdf": {"type": "ref", "id": "metal"}} for i in range(5)},
+        "floor": {"type": "rectangle", "bsdf": {"type": "diffuse"}},
+    })
+    table = B.build_material_table(scene)
+    assert sorted(table.names[2:]) == ["RoughConductor", "SmoothDiffuse"], table.names
+    assert not table.unbounded

@@ -436,6 +436,8 @@ def _collect_bsdfs(obj, out: dict, depth: int = 0) -> None:
         b = obj.bsdf()
         if b is not None:
             out.setdefault(_bsdf_id(b), b)
+        if obj.class_name() not in ("Instance", "ShapeGroup"):
+            return   # (a plain shape's one BSDF; its traversal is slow, thousands of times)
     for v in children(obj).values():
         if isinstance(v, mi.BSDF):
             out.setdefault(_bsdf_id(v), v)
