@@ -117,6 +117,8 @@ class StochasticEstimator:
         self.scene = scene
         self.standins = standins or {}
         self.near_mis = near_mis
+        #: the kinds whose every light stands for its emitter (the estimate has no VPL term)
+        self.all_standins = {k for k, m in self.standins.items() if bool(dr.all(m))}
 
     #: the pass's term of the random key (``seed * A + pass * PASS_MIX``, wrapping)
     PASS_MIX = 0x85EBCA6B
@@ -152,16 +154,20 @@ class StochasticEstimator:
             light, pdf = self.descend(tree, pdata, point, node, seed, k)
             mask = self.standins.get(kind)
             standin = dr.gather(mi.Bool, mask, light) if mask is not None else mi.Bool(False)
-            mg, ray, active = light_terms(pts, point, tree.lights, light, ~standin)
-            L = mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf
+            if kind not in self.all_standins:
+                mg, ray, active = light_terms(pts, point, tree.lights, light, ~standin)
+                L = mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf
             if mask is not None:
                 # the leaves that stand for their emitter: M L_e / (p_light p_e) of a
                 # direction the emitter draws; either way one shadow ray per entry
                 Le, ray_e, active_e = self._emitter_sample(pts, tree, point, light, pdf,
                                                            seed, k, standin)
-                L = dr.select(standin, Le, L)
-                ray = dr.select(standin, ray_e, ray)
-                active = dr.select(standin, active_e, active)
+                if kind in self.all_standins:   # (no VPL in the tree: no VPL terms)
+                    L, ray, active = Le, ray_e, active_e
+                else:
+                    L = dr.select(standin, Le, L)
+                    ray = dr.select(standin, ray_e, ray)
+                    active = dr.select(standin, active_e, active)
             visible = active & ~occluded(self.scene, ray, active, s.ray_clock)
             _add3(total, dr.select(visible, L, 0.0), point)
             scatter_add(rays, mi.UInt32(active), point)
