@@ -50,26 +50,39 @@ from .vpls import SOURCE_DIRECT, PointLights, SceneEmitters
 #: by themselves at the leaves (larger ones keep their VPLs: their leaves' small boxes and
 #: cones are what makes the importance of a big light local)
 EMITTER_LEAF_SIZE = 0.125
+#: leaves (samples of a cut) that stand for one environment emitter, each for its share
+ENV_LEAVES = 16
 #: share of an emitter leaf's directions drawn by the BSDF (one-sample MIS) at points near
 #: an emitter that Mitsuba samples by area (:meth:`StochasticEstimator._emitter_sample`)
 NEAR_BSDF_SHARE = 0.5
 
 
-def emitter_boxes(emitters: "SceneEmitters", scene_diag: float) -> tuple:
-    """The box of every emitter with a shape (lo, hi: (E,3), by index into
-    ``scene.emitters()``) and whether it is small enough to be a leaf of its own (diagonal
-    at most ``EMITTER_LEAF_SIZE`` of the scene's)."""
+def emitter_boxes(emitters: "SceneEmitters", scene_diag: float, kind: str = "oriented") -> tuple:
+    """The box of every emitter in the space of a light kind's tree (lo, hi: (E,3), by index
+    into ``scene.emitters()``) and whether the emitter is a leaf of its own.
+
+    ``oriented``: the box of the emitter's shape; a leaf when its diagonal is at most
+    ``EMITTER_LEAF_SIZE`` of the scene's. ``directional`` (a tree over directions): an
+    environment emitter is ``ENV_LEAVES`` leaves, each with its share of the environment's
+    power and a box that holds every direction, [-1, 1]^3 (so that a cut holds up to that
+    many samples of it); drawn, a leaf samples the environment's own direction (its
+    importance map). The last item: the leaves per emitter."""
+    if kind == "directional":
+        E = emitters.kind.size
+        return (np.full((E, 3), -1, np.float32), np.full((E, 3), 1, np.float32),
+                emitters.kind == "env", ENV_LEAVES)
     lo, hi = emitters.lo, emitters.hi
-    return lo, hi, np.linalg.norm(hi - lo, axis=1) <= EMITTER_LEAF_SIZE * scene_diag
+    return lo, hi, np.linalg.norm(hi - lo, axis=1) <= EMITTER_LEAF_SIZE * scene_diag, 1
 
 
 def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
     """``lights`` with the direct VPLs of every small area emitter (``boxes``:
-    :func:`emitter_boxes`) replaced by one light per emitter, which stands for it (its
-    brightest VPL's position and normal, the emitter's power): the lights, the indices of
+    :func:`emitter_boxes`) replaced by one light per emitter (or as many as ``boxes``
+    says), which stands for it (its brightest VPL's position and normal, the emitter's
+    power, or its share): the lights, the indices of
     those leaves, their emitters' boxes (lo, hi: (n,3) each) and which lights stand for
-    their emitter (Bool per light)."""
-    lo, hi, small = boxes
+    their emitter, by their share of it (Float per light: 0 for the other lights)."""
+    lo, hi, small, copies = boxes
     em = np.asarray(lights.emitter, np.int64)
     direct = np.asarray(lights.source) == SOURCE_DIRECT
     h = lights.numpy()
@@ -77,7 +90,7 @@ def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
     stand = direct & small[em]
     if not stand.any():
         return lights, np.zeros(0, np.int64), lo[:0], hi[:0], \
-            from_numpy(mi.Bool, np.zeros(em.size, bool))
+            from_numpy(mi.Float, np.zeros(em.size, np.float32))
     keep = np.flatnonzero(~stand)
     idx = np.flatnonzero(stand)
     I = h["intensity"][idx].astype(np.float64)
@@ -92,16 +105,18 @@ def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
     best = np.full(ems.size, -1, np.int64)          # each emitter's brightest VPL
     order = np.lexsort((I.mean(axis=1), inv))
     best[inv[order]] = idx[order]
+    # ``copies`` leaves per emitter, each with its share of the power
+    best, power, ems = (np.repeat(a, copies, axis=0) for a in (best, power / copies, ems))
     sel = np.concatenate([keep, best])
     out = {k: v[sel].copy() for k, v in h.items()}
     out["intensity"][keep.size:] = power
     leaves = np.arange(keep.size, sel.size)
-    standin = np.zeros(sel.size, bool)
-    standin[leaves] = True
+    share = np.zeros(sel.size, np.float32)
+    share[leaves] = 1.0 / copies
     new = PointLights(lights.kind, vec3(mi.Point3f, out["p"]), vec3(mi.Vector3f, out["n"]),
                       vec3(mi.Color3f, out["intensity"]), from_numpy(mi.Float, out["clamp"]),
                       u32(out["emitter"]), u32(out["source"]), lights.emitters_dr)
-    return new, leaves, lo[ems], hi[ems], from_numpy(mi.Bool, standin)
+    return new, leaves, lo[ems], hi[ems], from_numpy(mi.Float, share)
 
 
 class StochasticEstimator:
@@ -109,8 +124,8 @@ class StochasticEstimator:
 
     def __init__(self, search, scene: "mi.Scene", standins: dict | None = None,
                  near_mis: bool = True):
-        """``standins``: kind -> Bool per light of its tree, whether the light stands for
-        its emitter (:func:`emitter_lights`); ``near_mis``: whether some of those emitters
+        """``standins``: kind -> Float per light of its tree, the share of its emitter the
+        light stands for, 0 for a VPL (:func:`emitter_lights`); ``near_mis``: whether some of those emitters
         are sampled by area (not a sphere: Mitsuba samples a sphere by its solid angle,
         whose weight is bounded), which then get BSDF directions near them."""
         self.search = search
@@ -118,7 +133,7 @@ class StochasticEstimator:
         self.standins = standins or {}
         self.near_mis = near_mis
         #: the kinds whose every light stands for its emitter (the estimate has no VPL term)
-        self.all_standins = {k for k, m in self.standins.items() if bool(dr.all(m))}
+        self.all_standins = {k for k, m in self.standins.items() if bool(dr.all(m > 0))}
 
     #: the pass's term of the random key (``seed * A + pass * PASS_MIX``, wrapping)
     PASS_MIX = 0x85EBCA6B
@@ -153,7 +168,8 @@ class StochasticEstimator:
             k = dr.gather(mi.UInt32, pkey, point)
             light, pdf = self.descend(tree, pdata, point, node, seed, k)
             mask = self.standins.get(kind)
-            standin = dr.gather(mi.Bool, mask, light) if mask is not None else mi.Bool(False)
+            share = dr.gather(mi.Float, mask, light) if mask is not None else mi.Float(0)
+            standin = share > 0
             if kind not in self.all_standins:
                 mg, ray, active = light_terms(pts, point, tree.lights, light, ~standin)
                 L = mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf
@@ -161,7 +177,9 @@ class StochasticEstimator:
                 # the leaves that stand for their emitter: M L_e / (p_light p_e) of a
                 # direction the emitter draws; either way one shadow ray per entry
                 Le, ray_e, active_e = self._emitter_sample(pts, tree, point, light, pdf,
-                                                           seed, k, standin)
+                                                           seed, k, standin,
+                                                           self.near_mis and kind == "oriented")
+                Le *= share                     # (the leaf's share of its emitter)
                 if kind in self.all_standins:   # (no VPL in the tree: no VPL terms)
                     L, ray, active = Le, ray_e, active_e
                 else:
@@ -176,13 +194,13 @@ class StochasticEstimator:
         return mi.Color3f(total), rays, size
 
     def _emitter_sample(self, pts: ShadingPoints, tree, pt, light, p_light, seed, key,
-                        active):
+                        active, near_mis: bool):
         """Per entry, ``M L_e / (p_light p_w)`` of one direction w toward the emitter of its
         light, drawn by the emitter (Mitsuba's ``sample_direction``, density ``p_e``) with
         probability ``1 - c`` and by the BSDF (density ``p_b``) with probability ``c``:
         ``p_w = (1 - c) p_e + c p_b`` (one-sample MIS, balance heuristic: unbiased for any
         ``c`` that depends on the point only). ``c = NEAR_BSDF_SHARE`` within one diagonal
-        of the emitter's box (the leaf's box) when :attr:`near_mis`, 0 elsewhere: near an
+        of the emitter's box (the leaf's box) when ``near_mis``, 0 elsewhere: near an
         emitter sampled by area the weight ``A cos cos / d^2`` is unbounded as d -> 0 (a
         lamp's housing by the light's edge: the Room's fireflies), and the BSDF's share
         bounds it (``M L_e / p_w <= rho L_e / c`` for a diffuse BSDF). The light is drawn
@@ -195,7 +213,7 @@ class StochasticEstimator:
         ctx = mi.BSDFContext()
         u = mi.Point2f(mi.sample_tea_float32(seed, key ^ 0x5BD1E995),
                        mi.sample_tea_float32(seed, key ^ 0x27D4EB2F))
-        if not self.near_mis:
+        if not near_mis:
             ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
             M = mi.Color3f(bsdf.eval(ctx, si, si.to_local(ds.d), active))
             active = mi.Bool(active) & (ds.pdf > 0) & (dr.max(mi.Color3f(spec)) > 0) & \

@@ -224,3 +224,22 @@ def test_which_lights_are_pass_independent():
     assert flag("lights_sphere.xml", fresh_vpls=False)
     assert flag("point_spot.xml")                    # two points and a spot: no VPL drawn
     assert not flag("env_constant.xml", estimator="stochastic")   # environment VPLs
+    assert flag("env_constant.xml", estimator="stochastic", env_leaves=True)
+
+
+@pytest.mark.parametrize("name", ["env_spheres.xml", "courtyard.xml"])
+def test_environment_leaves_converge_to_the_path_tracer(name, tmp_path):
+    """``env_leaves``: the environment is 16 leaves, each for 1/16 of it, drawn by its own
+    importance map: 64 passes have the image mean of path (max_depth 2) within 1% (measured
+    -0.14% and -0.17% at 48x36), and the lights are pass-independent."""
+    path = os.path.join(SCENES, name)
+    scene = load_scene(path, res=RES)
+    ref, _ = render_reference(path, max_depth=2, spp=2048, res=RES, spp_per_pass=2048,
+                              cache_dir=str(tmp_path), hide_emitters=True)
+    keep = ~emitter_pixels(scene)
+    integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": "spatial",
+                          "area_vpls": 64, "env_vpls": 256, "env_leaves": True,
+                          "hide_emitters": True})
+    out = compare(np.array(integ.render(scene, seed=0, spp=64)), ref, mask=keep, with_flip=False)
+    assert integ.trees["directional"].n_lights == 16 and integ.pass_independent
+    assert abs(out["mean_bias"]) < 0.01, out

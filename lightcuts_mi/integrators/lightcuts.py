@@ -116,6 +116,11 @@ SCHEMA = Schema(
           "own integral without the near-field 1/d^2 of point lights; within one box "
           "diagonal of an emitter sampled by area (not a sphere), half its directions are "
           "the BSDF's (one-sample MIS), which bounds the near field's weight"),
+    Param("env_leaves", bool, False, "stochastic: each environment emitter is 16 tree "
+          "leaves in place of its ``env_vpls`` VPLs, each for 1/16 of it, which sample its "
+          "own importance map when drawn (with ``emitter_leaves``, an environment-lit scene's "
+          "lights are then the same in every pass); without MIS with BSDF samples yet: "
+          "measured better at equal time on diffuse scenes, worse on glossy ones (README)"),
     VPL_PARAMS, RENDER_PARAMS,
     Param("time_rays", bool, False, "profiling: time the shadow rays alone (statistic "
           "``time_rays_s``, the ray-tracing share of the render); it splits the evaluation "
@@ -154,6 +159,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.estimator = v["estimator"]
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
+        self.env_leaves = v["env_leaves"]
         self.time_rays = v["time_rays"]
         self._ray_clock = None     #: a RayClock per render with time_rays (begin_render)
         if self.estimator == "stochastic" and self.coherence not in ("none", "spatial",
@@ -165,7 +171,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.image = ImageCoherenceOptions(**{f: v[f] for f in _IMAGE})
         self.image.validate()
         self.trees: dict = {}
-        self.standins: dict = {}   #: kind -> which lights of its tree stand for their emitter
+        self.standins: dict = {}   #: kind -> each light's share of the emitter it stands for
         self._materials = None     #: (id(scene), material table) of the last scene
         self._near_mis = False     #: some emitter leaf's emitter is sampled by area
         self.aov_images: dict = {}
@@ -177,8 +183,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self._near_mis = False
         for kind, lights in vpls.lights.items():
             leaves = np.zeros(0)
-            if self.estimator == "stochastic" and self.emitter_leaves and kind == "oriented":
-                boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag)
+            if self.estimator == "stochastic" and (
+                    (kind == "oriented" and self.emitter_leaves) or
+                    (kind == "directional" and self.env_leaves)):
+                boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag, kind)
                 lights, leaves, lo, hi, standin = emitter_lights(lights, boxes)
             h = lights.numpy()
             tree = build_light_tree(kind, h["p"], h["n"], h["intensity"], h["clamp"],
@@ -189,7 +197,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 self.standins[kind] = standin
                 # (the emitter-leaf sample's BSDF share near emitters sampled by area)
                 emitter = np.asarray(lights.emitter, np.int64)[leaves]
-                self._near_mis |= bool(self.scene_emitters(scene).by_area[emitter].any())
+                self._near_mis |= kind == "oriented" and \
+                    bool(self.scene_emitters(scene).by_area[emitter].any())
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.pass_independent = not self.vpl_options.fresh_vpls or all(
             self._seedless(scene, k, t.lights) for k, t in self.trees.items())
@@ -205,7 +214,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         standin = self.standins.get(kind)
         seedless = np.isin(em.kind[np.asarray(lights.emitter, np.int64)], ("point", "directional"))
         if standin is not None:
-            seedless |= np.asarray(standin, bool)
+            seedless |= np.asarray(standin) > 0
         return bool(np.all(seedless & (np.asarray(lights.source) == SOURCE_DIRECT)))
 
     # --------------------------------------------------------------- shading
