@@ -125,9 +125,9 @@ class StochasticEstimator:
     def __init__(self, search, scene: "mi.Scene", standins: dict | None = None,
                  near_mis: bool = True):
         """``standins``: kind -> Float per light of its tree, the share of its emitter the
-        light stands for, 0 for a VPL (:func:`emitter_lights`); ``near_mis``: whether some of those emitters
-        are sampled by area (not a sphere: Mitsuba samples a sphere by its solid angle,
-        whose weight is bounded), which then get BSDF directions near them."""
+        light stands for, 0 for a VPL (:func:`emitter_lights`); ``near_mis``: whether some
+        of those emitters are sampled by area (not a sphere: Mitsuba samples a sphere by its
+        solid angle, whose weight is bounded), which then get BSDF directions near them."""
         self.search = search
         self.scene = scene
         self.standins = standins or {}
@@ -167,13 +167,13 @@ class StochasticEstimator:
             seed = dr.gather(mi.UInt32, pts.pixel, point) * 0x9E3779B1 + node
             k = dr.gather(mi.UInt32, pkey, point)
             light, pdf = self.descend(tree, pdata, point, node, seed, k)
-            mask = self.standins.get(kind)
-            share = dr.gather(mi.Float, mask, light) if mask is not None else mi.Float(0)
+            shares = self.standins.get(kind)
+            share = dr.gather(mi.Float, shares, light) if shares is not None else mi.Float(0)
             standin = share > 0
             if kind not in self.all_standins:
                 mg, ray, active = light_terms(pts, point, tree.lights, light, ~standin)
                 L = mg * dr.gather(mi.Color3f, tree.intensity, light) / pdf
-            if mask is not None:
+            if shares is not None:
                 # the leaves that stand for their emitter: M L_e / (p_light p_e) of a
                 # direction the emitter draws; either way one shadow ray per entry
                 Le, ray_e, active_e = self._emitter_sample(pts, tree, point, light, pdf,

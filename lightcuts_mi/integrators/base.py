@@ -85,7 +85,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         lights are :attr:`pass_independent`); the last set made is kept and re-used while
         the scene and parameters stay the same (renders of one pass, ``fresh_vpls`` off,
         pass-independent lights)."""
-        opts = self.vpl_options.for_pass(p if p == 0 or not self.pass_independent else 0)
+        opts = self.vpl_options.for_pass(0 if self.pass_independent else p)
         key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
         if self._vpl_cache is None or self._vpl_cache[0] != key:
