@@ -60,6 +60,10 @@ class DeviceTree:
     parent: "mi.UInt32"   #: the root's parent is itself
     clamp: "mi.Float"
     host: LightTree = None
+    #: every node's depth-first position and its subtree's node count: node n holds
+    #: node m iff ``pre[n] <= pre[m] < pre[n] + span[n]`` (which cut node holds a light)
+    pre: "mi.UInt32" = None
+    span: "mi.UInt32" = None
 
     @classmethod
     def from_host(cls, tree: LightTree, lights: PointLights) -> "DeviceTree":
@@ -70,7 +74,14 @@ class DeviceTree:
                    v3(tree.axis), from_numpy(mi.Float, tree.cos_half), v3(tree.intensity, mi.Color3f),
                    u(tree.rep), u(tree.left), u(tree.right),
                    u32(np.where(tree.parent < 0, tree.root, tree.parent)),
-                   from_numpy(mi.Float, clamp), tree)
+                   from_numpy(mi.Float, clamp), tree, u32(tree.preorder()),
+                   u32(tree.subtree_sizes()))
+
+    def holds(self, node, pre_m, active=True) -> "mi.Bool":
+        """Whether ``node`` is (or is above) the node at depth-first position ``pre_m``."""
+        pre_n = dr.gather(mi.UInt32, self.pre, node, active)
+        return mi.Bool(active) & (pre_m >= pre_n) & \
+            (pre_m < pre_n + dr.gather(mi.UInt32, self.span, node, active))
 
 
 @dataclass

@@ -57,20 +57,22 @@ ENV_LEAVES = 16
 NEAR_BSDF_SHARE = 0.5
 
 
-def emitter_boxes(emitters: "SceneEmitters", scene_diag: float, kind: str = "oriented") -> tuple:
+def emitter_boxes(emitters: "SceneEmitters", scene_diag: float, kind: str = "oriented",
+                  env_copies: int = ENV_LEAVES) -> tuple:
     """The box of every emitter in the space of a light kind's tree (lo, hi: (E,3), by index
     into ``scene.emitters()``) and whether the emitter is a leaf of its own.
 
     ``oriented``: the box of the emitter's shape; a leaf when its diagonal is at most
     ``EMITTER_LEAF_SIZE`` of the scene's. ``directional`` (a tree over directions): an
-    environment emitter is ``ENV_LEAVES`` leaves, each with its share of the environment's
+    environment emitter is ``env_copies`` leaves (one with MIS: its BSDF side needs the
+    one leaf that stands for it), each with its share of the environment's
     power and a box that holds every direction, [-1, 1]^3 (so that a cut holds up to that
     many samples of it); drawn, a leaf samples the environment's own direction (its
     importance map). The last item: the leaves per emitter."""
     if kind == "directional":
         E = emitters.kind.size
         return (np.full((E, 3), -1, np.float32), np.full((E, 3), 1, np.float32),
-                emitters.kind == "env", ENV_LEAVES)
+                emitters.kind == "env", int(env_copies))
     lo, hi = emitters.lo, emitters.hi
     return lo, hi, np.linalg.norm(hi - lo, axis=1) <= EMITTER_LEAF_SIZE * scene_diag, 1
 
@@ -119,24 +121,61 @@ def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:
     return new, leaves, lo[ems], hi[ems], from_numpy(mi.Float, share)
 
 
+#: the default Russian roulette depth of indirect paths (Mitsuba's ``path``: ``rr_depth``)
+RR_DEPTH = 5
+#: the id -> leaf tables' "no leaf" value
+NO_LEAF = 0xFFFFFFFF
+
+
+def mis_weight(a, b, heuristic: str = "balance"):
+    """The MIS weight of a strategy of density ``a`` against one of density ``b``:
+    ``a / (a + b)`` (balance) or ``a^2 / (a^2 + b^2)`` (power); 0 where both are 0."""
+    if heuristic == "power":
+        a, b = a * a, b * b
+    s = a + b
+    return dr.select(s > 0, a / s, 0.0)
+
+
 class StochasticEstimator:
-    """Estimates of points from their cuts, one sampled light (and ray) per cut node."""
+    """Estimates of points from their cuts, one sampled light (and ray) per cut node, plus,
+    with ``bsdf_mis``, one BSDF sample per point combined with the emitter leaves by MIS,
+    and with ``max_depth`` path-traced indirect light (see :meth:`estimate`)."""
 
     def __init__(self, search, scene: "mi.Scene", standins: dict | None = None,
-                 near_mis: bool = True):
+                 near_mis: bool = True, leaf_of_emitter: dict | None = None,
+                 heuristic: str = "balance", max_depth: int = 0, rr_depth: int = RR_DEPTH):
         """``standins``: kind -> Float per light of its tree, the share of its emitter the
         light stands for, 0 for a VPL (:func:`emitter_lights`); ``near_mis``: whether some
         of those emitters are sampled by area (not a sphere: Mitsuba samples a sphere by its
-        solid angle, whose weight is bounded), which then get BSDF directions near them."""
+        solid angle, whose weight is bounded), which then get BSDF directions near them
+        (without ``leaf_of_emitter`` only). ``leaf_of_emitter``: kind -> UInt32 table, an
+        emitter's id (``dr.reinterpret_array(UInt32, EmitterPtr)``) -> the one tree light
+        that stands for it (``NO_LEAF``): given, every point also draws one BSDF direction,
+        and an emitter it hits counts with the MIS weight against the cut's probability of
+        drawing its leaf, times the emitter's own density (``heuristic``: balance or
+        power). ``max_depth``: 0 for direct light only, else Mitsuba's ``path`` depth (-1:
+        unbounded): the BSDF direction continues a path whose vertices get one light per
+        kind drawn from the tree roots and their own BSDF direction, with Russian roulette
+        from ``rr_depth`` on."""
         self.search = search
         self.scene = scene
         self.standins = standins or {}
-        self.near_mis = near_mis
+        self.leaf_of_emitter = leaf_of_emitter or {}
+        self.bsdf_mis = bool(self.leaf_of_emitter)
+        self.near_mis = near_mis and not self.bsdf_mis
+        self.heuristic = heuristic
+        self.max_depth = int(max_depth)
+        self.rr_depth = int(rr_depth)
         #: the kinds whose every light stands for its emitter (the estimate has no VPL term)
         self.all_standins = {k for k, m in self.standins.items() if bool(dr.all(m > 0))}
+        #: the camera points' lobes (the camera pass follows the delta ones itself)
+        self.ctx_smooth = mi.BSDFContext()
+        self.ctx_smooth.type_mask = mi.BSDFFlags.Smooth
 
     #: the pass's term of the random key (``seed * A + pass * PASS_MIX``, wrapping)
     PASS_MIX = 0x85EBCA6B
+    #: the key's term per path vertex (indirect paths)
+    DEPTH_MIX = 0xC2B2AE35
 
     def estimate(self, pts: ShadingPoints, cuts: dict, key: tuple) -> tuple:
         """``cuts``: kind -> (point, node) entries (each point's cut); ``key``: (the
@@ -145,21 +184,78 @@ class StochasticEstimator:
         what each would have drawn in its own pass. Returns the radiance (Color3f per
         point), the shadow rays per point (UInt32) and the cut size per point.
 
-        After the descent to a light (:meth:`descend`), one kernel per light kind: for
-        every entry the light's sample (a VPL's ``M G I``, or the emitter's own direction
-        for a leaf that stands for its emitter), its one shadow ray and the sums per
-        point."""
-        s = self.search
+        The points' own estimate (:meth:`vertex`), then, with ``max_depth`` other than 0,
+        the paths that their BSDF directions start: every vertex that the paths reach is
+        estimated as a point whose cut is the trees' roots (one light per kind, drawn from
+        the root) with its own BSDF direction (any lobe: delta ones too), and that
+        direction continues the path, with Russian roulette (as ``path``: from
+        ``rr_depth`` on, survival ``min(max(throughput), 0.95)``). A vertex at depth d
+        (the camera points: 0) is lit when ``d + 1 < max_depth`` (Mitsuba's counting: 2 is
+        direct light only)."""
         P = pts.count
-        total = dr.zeros(mi.Color3d, P)
-        rays = dr.zeros(mi.UInt32, P)
-        size = dr.zeros(mi.UInt32, P)
         if P == 0:
-            return mi.Color3f(total), rays, size
-        pdata = s.point_data(pts)
+            return dr.zeros(mi.Color3f, 0), dr.zeros(mi.UInt32, 0), dr.zeros(mi.UInt32, 0)
         first = dr.opaque(mi.UInt32, key[1])
         sample = pts.sample if pts.sample is not None else dr.zeros(mi.UInt32, P)
         pkey = dr.opaque(mi.UInt32, key[0]) + (first + sample) * self.PASS_MIX   # per point
+        dr.eval(pkey)
+        total, rays, size, nxt = self.vertex(pts, cuts, pkey, self.ctx_smooth,
+                                             continue_path=self._lit(1))
+        total = mi.Color3d(total)
+        depth = 1
+        # origin: each vertex's camera point; beta: its throughput from that point
+        while nxt is not None and dr.width(nxt[0].pixel) and self._lit(depth):
+            vpts, origin, beta, vkey = nxt
+            # Russian roulette (path's rule, on the throughput with the camera weight)
+            if depth >= self.rr_depth:
+                q = dr.minimum(dr.max(beta * vpts.weight), 0.95)
+                u = mi.sample_tea_float32(vpts.pixel * 0x9E3779B1 + 0x68E31DA4,
+                                          vkey ^ 0x1B873593)
+                alive = u < q
+                beta = beta / dr.select(alive, q, 1.0)
+                keep = dr.compress(alive)
+                if not dr.width(keep):
+                    break
+                vpts, origin, beta, vkey = (vpts.take(keep), dr.gather(mi.UInt32, origin, keep),
+                                            dr.gather(mi.Color3f, beta, keep),
+                                            dr.gather(mi.UInt32, vkey, keep))
+            roots = {k: (dr.arange(mi.UInt32, vpts.count),
+                         dr.full(mi.UInt32, t.root, vpts.count))
+                     for k, t in self.search.trees.items()}
+            L, r, _, nxt2 = self.vertex(vpts, roots, vkey, None,
+                                        continue_path=self._lit(depth + 1))
+            _add3(total, beta * L, origin)
+            scatter_add(rays, r, origin)
+            dr.eval(total, rays)
+            if nxt2 is not None:   # (throughputs from the camera points)
+                v2, o2, b2, k2 = nxt2
+                nxt2 = (v2, dr.gather(mi.UInt32, origin, o2),
+                        dr.gather(mi.Color3f, beta, o2) * b2, k2)
+            nxt = nxt2
+            depth += 1
+        return mi.Color3f(total), rays, size
+
+    def _lit(self, depth: int) -> bool:
+        """Whether a path vertex at ``depth`` gets light (``max_depth``: path's counting)."""
+        if self.max_depth == 0:
+            return depth == 0
+        return self.max_depth < 0 or depth + 1 < self.max_depth
+
+    def vertex(self, pts: ShadingPoints, cuts: dict, pkey, ctx, continue_path: bool = False):
+        """The estimate of the points from their cuts, one kernel per light kind after the
+        descent to a light (:meth:`descend`): for every entry the light's sample (a VPL's
+        ``M G I``, or the emitter's own direction for a leaf that stands for its emitter),
+        its one shadow ray and the sums per point; then the BSDF direction
+        (:meth:`bsdf_sample`), when there is MIS or a path to continue. ``ctx``: the BSDF
+        context of both (None: every lobe). Returns the radiance, rays and cut size per
+        point and the path's next vertices (None if not ``continue_path``)."""
+        s = self.search
+        P = pts.count
+        ctx = ctx if ctx is not None else mi.BSDFContext()
+        total = dr.zeros(mi.Color3d, P)
+        rays = dr.zeros(mi.UInt32, P)
+        size = dr.zeros(mi.UInt32, P)
+        pdata = s.point_data(pts)
         for kind, (point, node) in cuts.items():
             if not dr.width(point):
                 continue
@@ -176,9 +272,9 @@ class StochasticEstimator:
             if shares is not None:
                 # the leaves that stand for their emitter: M L_e / (p_light p_e) of a
                 # direction the emitter draws; either way one shadow ray per entry
-                Le, ray_e, active_e = self._emitter_sample(pts, tree, point, light, pdf,
-                                                           seed, k, standin,
-                                                           self.near_mis and kind == "oriented")
+                Le, ray_e, active_e = self._emitter_sample(
+                    pts, tree, point, light, pdf, seed, k, standin,
+                    self.near_mis and kind == "oriented", ctx)
                 Le *= share                     # (the leaf's share of its emitter)
                 if kind in self.all_standins:   # (no VPL in the tree: no VPL terms)
                     L, ray, active = Le, ray_e, active_e
@@ -191,28 +287,131 @@ class StochasticEstimator:
             scatter_add(rays, mi.UInt32(active), point)
             scatter_add(size, 1, point)
             dr.eval(total, rays, size)
-        return mi.Color3f(total), rays, size
+        nxt = None
+        if self.bsdf_mis or continue_path:
+            L, traced, nxt = self.bsdf_sample(pts, pdata, cuts, pkey, ctx, continue_path)
+            total += mi.Color3d(L)
+            rays += traced
+            dr.eval(total, rays)
+        return mi.Color3f(total), rays, size, nxt
+
+    def bsdf_sample(self, pts: ShadingPoints, pdata: dict, cuts: dict, pkey, ctx,
+                    continue_path: bool) -> tuple:
+        """One BSDF direction per point (``ctx``'s lobes) and the first surface it hits.
+
+        An emitter hit (or the environment, on a miss) that a tree light stands for adds
+        ``f L_e / p_b`` times the MIS weight of density ``p_b`` against the light side's
+        ``p(leaf | cut) p_e(w)``: the probability that the point's cut draws the emitter's
+        leaf (:meth:`leaf_probability`) times the emitter's own density of the direction
+        (``pdf_direction``: what the leaf's sample draws). A delta lobe's direction has
+        weight 1 (no light sample reaches it). An emitter that is VPLs in the tree adds
+        nothing (its VPLs estimate it whole). Returns that radiance, the rays traced (1
+        per point that drew a direction) and, with ``continue_path``, the next path
+        vertices: (their points, the index of their point in ``pts``, the BSDF weight,
+        their random key)."""
+        P = pts.count
+        si, bsdf = pts.si, pts.bsdf
+        seed = pts.pixel * 0x9E3779B1 + 0x7F4A7C15
+        u1 = mi.sample_tea_float32(seed, pkey ^ 0x2545F491)
+        u2 = mi.Point2f(mi.sample_tea_float32(seed, pkey ^ 0x9E3779B9),
+                        mi.sample_tea_float32(seed, pkey ^ 0x61C88647))
+        bs, w = bsdf.sample(ctx, si, u1, u2)
+        w = mi.Color3f(w)
+        active = (bs.pdf > 0) & (dr.max(w) > 0)
+        ray = si.spawn_ray(si.to_world(bs.wo))
+        hit = self.scene.ray_intersect(ray, active)
+        L = dr.zeros(mi.Color3f, P)
+        if self.leaf_of_emitter:
+            emitter = hit.emitter(self.scene, active)       # (the environment on a miss)
+            eid = dr.reinterpret_array(mi.UInt32, emitter)
+            Le = mi.Color3f(emitter.eval(hit, active))
+            ds = mi.DirectionSample3f(self.scene, hit, si)
+            p_e = emitter.pdf_direction(si, ds, active & (eid > 0))
+            delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+            # (one kernel holds the calls over the emitters: see shading.camera_pass)
+            dr.eval(hit, eid, Le, p_e, delta)
+            for kind, table in self.leaf_of_emitter.items():
+                ok = active & (eid < dr.width(table))
+                leaf = dr.gather(mi.UInt32, table, eid, ok)
+                q = ok & (leaf != NO_LEAF) & (dr.max(Le) > 0)
+                if not dr.any(q):
+                    continue
+                p_cut = self.leaf_probability(kind, pdata, cuts.get(kind), leaf, q, P)
+                wb = dr.select(delta, 1.0, mis_weight(bs.pdf, p_cut * p_e, self.heuristic))
+                L += dr.select(q, w * Le * wb, 0.0)
+        traced = mi.UInt32(active)
+        dr.eval(L, traced)
+        if not continue_path:
+            return L, traced, None
+        go = dr.compress(active & hit.is_valid())
+        if not dr.width(go):
+            return L, traced, None
+        vsi = dr.gather(mi.SurfaceInteraction3f, hit, go)
+        vpts = ShadingPoints(vsi, dr.gather(mi.Color3f, pts.weight, go),
+                             dr.gather(mi.UInt32, pts.pixel, go), vsi.bsdf(),
+                             None if pts.sample is None else dr.gather(mi.UInt32, pts.sample, go),
+                             None)
+        vkey = dr.gather(mi.UInt32, pkey, go) * self.DEPTH_MIX + 0x27D4EB2F
+        out = (vpts, go, dr.gather(mi.Color3f, w, go), vkey)
+        dr.eval(vpts.si, vpts.bsdf, vpts.weight, vpts.pixel, out[2], vkey)
+        return L, traced, out
+
+    def leaf_probability(self, kind: str, pdata: dict, cut, leaf, query, P: int) -> "mi.Float":
+        """Per point (``query``), the probability that its cut (``cut``: (point, node)
+        entries) draws the tree light ``leaf``: the cut node that holds the leaf
+        (:meth:`DeviceTree.holds`, at most one per point) times the descent's choices
+        from there to the leaf (:meth:`descend` toward a target: the same importance, so
+        exactly the probability the light side draws it with). 0 where no cut node holds
+        it."""
+        out = dr.zeros(mi.Float, P)
+        if cut is None or not dr.width(cut[0]):
+            return out
+        tree = self.search.trees[kind]
+        point, node = cut
+        ok = dr.gather(mi.Bool, query, point)
+        lf = dr.gather(mi.UInt32, leaf, point, ok)
+        inside = tree.holds(node, dr.gather(mi.UInt32, tree.pre, lf, ok), ok)
+        idx = dr.compress(inside)
+        if not dr.width(idx):
+            return out
+        pt = dr.gather(mi.UInt32, point, idx)
+        _, pdf = self.descend(tree, pdata, pt, dr.gather(mi.UInt32, node, idx), None, None,
+                              target=dr.gather(mi.UInt32, lf, idx))
+        dr.scatter(out, pdf, pt)
+        return out
 
     def _emitter_sample(self, pts: ShadingPoints, tree, pt, light, p_light, seed, key,
-                        active, near_mis: bool):
+                        active, near_mis: bool, ctx=None):
         """Per entry, ``M L_e / (p_light p_w)`` of one direction w toward the emitter of its
-        light, drawn by the emitter (Mitsuba's ``sample_direction``, density ``p_e``) with
-        probability ``1 - c`` and by the BSDF (density ``p_b``) with probability ``c``:
-        ``p_w = (1 - c) p_e + c p_b`` (one-sample MIS, balance heuristic: unbiased for any
-        ``c`` that depends on the point only). ``c = NEAR_BSDF_SHARE`` within one diagonal
-        of the emitter's box (the leaf's box) when ``near_mis``, 0 elsewhere: near an
-        emitter sampled by area the weight ``A cos cos / d^2`` is unbounded as d -> 0 (a
-        lamp's housing by the light's edge: the Room's fireflies), and the BSDF's share
-        bounds it (``M L_e / p_w <= rho L_e / c`` for a diffuse BSDF). The light is drawn
-        with probability ``p_light``. Returns the estimate, its shadow ray, and whether the
-        ray is to be traced."""
+        light, drawn by the emitter (Mitsuba's ``sample_direction``, density ``p_e``).
+
+        With BSDF samples (``bsdf_mis``), times the MIS weight of ``p_light p_e``
+        against the BSDF's density ``p_b`` of w (:meth:`bsdf_sample` is the other side).
+        Without, and ``near_mis``: the direction is drawn by the emitter with probability
+        ``1 - c`` and by the BSDF with probability ``c``: ``p_w = (1 - c) p_e + c p_b``
+        (one-sample MIS, balance heuristic: unbiased for any ``c`` that depends on the
+        point only). ``c = NEAR_BSDF_SHARE`` within one diagonal of the emitter's box (the
+        leaf's box), 0 elsewhere: near an emitter sampled by area the weight
+        ``A cos cos / d^2`` is unbounded as d -> 0 (a lamp's housing by the light's edge:
+        the Room's fireflies), and the BSDF's share bounds it (``M L_e / p_w <= rho L_e /
+        c`` for a diffuse BSDF). Returns the estimate, its shadow ray, and whether the ray
+        is to be traced."""
         si = dr.gather(mi.SurfaceInteraction3f, pts.si, pt, active)
         emitter = dr.gather(mi.EmitterPtr, self.scene.emitters_dr(),
                             dr.gather(mi.UInt32, tree.lights.emitter, light, active), active)
         bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt, active)
-        ctx = mi.BSDFContext()
+        ctx = ctx if ctx is not None else mi.BSDFContext()
         u = mi.Point2f(mi.sample_tea_float32(seed, key ^ 0x5BD1E995),
                        mi.sample_tea_float32(seed, key ^ 0x27D4EB2F))
+        if self.bsdf_mis:
+            ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
+            M, p_b = bsdf.eval_pdf(ctx, si, si.to_local(ds.d), active)
+            M = mi.Color3f(M)
+            a = p_light * ds.pdf
+            active = mi.Bool(active) & (ds.pdf > 0) & (dr.max(mi.Color3f(spec)) > 0) & \
+                (dr.max(M) > 0)
+            return M * mi.Color3f(spec) * (mis_weight(a, p_b, self.heuristic) / p_light), \
+                si.spawn_ray_to(ds.p), active
         if not near_mis:
             ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
             M = mi.Color3f(bsdf.eval(ctx, si, si.to_local(ds.d), active))
@@ -244,8 +443,10 @@ class StochasticEstimator:
         # (a BSDF direction's shadow ray re-tests the segment its intersection found clear)
         return M * Le / (p_w * p_light), si.spawn_ray_to(ds.p), active
 
-    def descend(self, tree, pdata: dict, point, node, seed, key):
-        """A light below each entry's node and its probability (see the module doc).
+    def descend(self, tree, pdata: dict, point, node, seed, key, target=None):
+        """A light below each entry's node and its probability (see the module doc); with
+        ``target`` (a light per entry, below its node), the walk goes to it instead of
+        drawing: the probability that the descent draws it.
 
         A wavefront over the levels: each step takes the entries still at inner nodes
         (compressed), so every lane of a kernel does work. (A symbolic loop over the
@@ -254,7 +455,8 @@ class StochasticEstimator:
         s = self.search
         cur = mi.UInt32(node)
         pdf = dr.full(mi.Float, 1.0, dr.width(node))
-        dr.eval(cur, pdf, key)
+        pre_t = None if target is None else dr.gather(mi.UInt32, tree.pre, target)
+        dr.eval(cur, pdf, key, pre_t)
         n_lights = dr.opaque(mi.UInt32, tree.n_lights)   # (a literal: a kernel per tree)
         idx = dr.compress(cur >= n_lights)               # the entries at inner nodes
         level = 0
@@ -266,10 +468,13 @@ class StochasticEstimator:
             wr = s.importance(tree, pdata, pt, right)
             # both 0: neither child can contribute, either will do
             pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
-            u = mi.sample_tea_float32(dr.gather(mi.UInt32, seed, idx),
-                                      dr.gather(mi.UInt32, key, idx) +
-                                      dr.opaque(mi.UInt32, (level * 0x632BE5AB) & 0xFFFFFFFF))
-            go_left = u < pl
+            if target is None:
+                u = mi.sample_tea_float32(dr.gather(mi.UInt32, seed, idx),
+                                          dr.gather(mi.UInt32, key, idx) +
+                                          dr.opaque(mi.UInt32, (level * 0x632BE5AB) & 0xFFFFFFFF))
+                go_left = u < pl
+            else:
+                go_left = tree.holds(left, dr.gather(mi.UInt32, pre_t, idx))
             dr.scatter(cur, dr.select(go_left, left, right), idx)
             dr.scatter(pdf, dr.gather(mi.Float, pdf, idx) * dr.select(go_left, pl, 1 - pl), idx)
             dr.eval(cur, pdf)

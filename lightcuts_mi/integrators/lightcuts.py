@@ -40,8 +40,9 @@ from ..reconstruction import ReconstructionCoherence
 from ..sharing import CutSharingCoherence
 from ..lighttree import build_light_tree, widen_leaves
 from ..shading import RayClock, ShadingPoints
-from ..stochastic import StochasticEstimator, emitter_boxes, emitter_lights
+from ..stochastic import ENV_LEAVES, NO_LEAF, StochasticEstimator, emitter_boxes, emitter_lights
 from ..strategy import CoherenceStrategy
+from ..arrays import u32
 from ..vpls import SOURCE_DIRECT, VPLSet
 from ..props import Param, Schema
 from ..vpls import VPL_PARAMS
@@ -116,11 +117,28 @@ SCHEMA = Schema(
           "own integral without the near-field 1/d^2 of point lights; within one box "
           "diagonal of an emitter sampled by area (not a sphere), half its directions are "
           "the BSDF's (one-sample MIS), which bounds the near field's weight"),
-    Param("env_leaves", bool, False, "stochastic: each environment emitter is 16 tree "
-          "leaves in place of its ``env_vpls`` VPLs, each for 1/16 of it, which sample its "
-          "own importance map when drawn (with ``emitter_leaves``, an environment-lit scene's "
-          "lights are then the same in every pass); without MIS with BSDF samples yet: "
-          "measured better at equal time on diffuse scenes, worse on glossy ones (README)"),
+    Param("env_leaves", bool, True, "stochastic: each environment emitter is one tree leaf "
+          "(16 without ``mis``, each for 1/16 of it) in place of its ``env_vpls`` VPLs, which "
+          "samples its own importance map when drawn (with ``emitter_leaves``, an "
+          "environment-lit scene's lights are then the same in every pass)"),
+    Param("mis", bool, True, "stochastic: every shading point also draws one BSDF "
+          "direction; an emitter it hits that a tree leaf stands for (``emitter_leaves``, "
+          "``env_leaves``) counts with the MIS weight against the cut's probability of "
+          "drawing that leaf, and the leaf's own samples with theirs (as ``path`` combines "
+          "emitter and BSDF sampling); with ``indirect=\"paths\"`` the direction also "
+          "continues the path"),
+    Param("mis_heuristic", str, "balance", "stochastic with ``mis``: the MIS weights, "
+          "``balance`` or ``power`` (Veach's heuristics)", choices=("balance", "power")),
+    Param("indirect", str, lambda v: "vpls", "``vpls``: indirect light from the indirect "
+          "VPLs (instant radiosity, ``indirect_vpls``, clamped); ``paths`` (stochastic): "
+          "path-traced indirect light, every path vertex lit by one light per tree drawn "
+          "from its root and by its BSDF direction (MIS), Russian roulette as ``path``, up "
+          "to ``max_depth``: unbiased, it converges to ``path``'s image",
+          choices=("vpls", "paths"), default_text="``vpls``"),
+    Param("max_depth", int, -1, "with ``indirect=\"paths\"``: the longest path, as "
+          "``path``'s ``max_depth`` (-1: unbounded, 2: direct light only)"),
+    Param("rr_depth", int, 5, "with ``indirect=\"paths\"``: the depth from which Russian "
+          "roulette ends paths (as ``path``'s)", minimum=1),
     VPL_PARAMS, RENDER_PARAMS,
     Param("time_rays", bool, False, "profiling: time the shadow rays alone (statistic "
           "``time_rays_s``, the ray-tracing share of the render); it splits the evaluation "
@@ -160,6 +178,21 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
         self.env_leaves = v["env_leaves"]
+        self.mis, self.mis_heuristic = v["mis"], v["mis_heuristic"]
+        self.indirect, self.max_depth, self.rr_depth = v["indirect"], v["max_depth"], v["rr_depth"]
+        if self.max_depth == 0 or self.max_depth < -1:
+            raise ValueError(f"parameter 'max_depth': {self.max_depth} is not accepted; an "
+                             "integer >= 1 (2: direct light only, as path's), or -1 for "
+                             "unbounded paths")
+        if self.indirect == "paths":
+            if self.estimator != "stochastic":
+                raise ValueError("parameter 'indirect': 'paths' needs "
+                                 "estimator='stochastic' (the bounded estimator's indirect "
+                                 "light is its indirect VPLs); use indirect='vpls'")
+            if self.vpl_options.indirect_vpls > 0:
+                raise ValueError("parameter 'indirect_vpls': with indirect='paths' the "
+                                 "indirect light is path traced; set indirect_vpls=0 or use "
+                                 "indirect='vpls'")
         self.time_rays = v["time_rays"]
         self._ray_clock = None     #: a RayClock per render with time_rays (begin_render)
         if self.estimator == "stochastic" and self.coherence not in ("none", "spatial",
@@ -174,6 +207,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.standins: dict = {}   #: kind -> each light's share of the emitter it stands for
         self._materials = None     #: (id(scene), material table) of the last scene
         self._near_mis = False     #: some emitter leaf's emitter is sampled by area
+        #: kind -> UInt32 table, emitter id -> the tree light that stands for it (mis)
+        self._leaf_of_emitter: dict = {}
         self.aov_images: dict = {}
 
     # ---------------------------------------------------------------- trees
@@ -181,12 +216,15 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.trees = {}
         self.standins = {}
         self._near_mis = False
+        self._leaf_of_emitter = {}
+        mis = self.estimator == "stochastic" and self.mis
         for kind, lights in vpls.lights.items():
             leaves = np.zeros(0)
             if self.estimator == "stochastic" and (
                     (kind == "oriented" and self.emitter_leaves) or
                     (kind == "directional" and self.env_leaves)):
-                boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag, kind)
+                boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag, kind,
+                                      1 if mis else ENV_LEAVES)
                 lights, leaves, lo, hi, standin = emitter_lights(lights, boxes)
             h = lights.numpy()
             tree = build_light_tree(kind, h["p"], h["n"], h["intensity"], h["clamp"],
@@ -199,6 +237,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 emitter = np.asarray(lights.emitter, np.int64)[leaves]
                 self._near_mis |= kind == "oriented" and \
                     bool(self.scene_emitters(scene).by_area[emitter].any())
+                if mis:
+                    self._leaf_of_emitter[kind] = _leaf_table(scene, emitter, leaves)
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.pass_independent = not self.vpl_options.fresh_vpls or all(
             self._seedless(scene, k, t.lights) for k, t in self.trees.items())
@@ -234,8 +274,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                 self.cut_size if stochastic else self.max_cut_size,
                                 self.error_bound, visibility=not stochastic)
         self.search.ray_clock = self._ray_clock
-        sampler = StochasticEstimator(self.search, scene, self.standins, self._near_mis) \
-            if stochastic else None
+        sampler = StochasticEstimator(
+            self.search, scene, self.standins, self._near_mis, self._leaf_of_emitter,
+            self.mis_heuristic, self.max_depth if self.indirect == "paths" else 0,
+            self.rr_depth) if stochastic else None
         # the estimator's random key: the render's seed and the pass of each point (the
         # group's first pass plus the point's sample: see StochasticEstimator.estimate)
         key = ((int(self._render_seed) * 0x9E3779B1) & 0xFFFFFFFF, int(self._group_start))
@@ -346,6 +388,16 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.stats["nodes_per_pixel"] = c["nodes_evaluated"] / px
         if self._aov is not None:
             self.aov_images = {k: np.array(v).reshape(h, w) / spp for k, v in self._aov.items()}
+
+
+def _leaf_table(scene: "mi.Scene", emitter: np.ndarray, leaves: np.ndarray) -> "mi.UInt32":
+    """Emitter id (``dr.reinterpret_array(UInt32, EmitterPtr)``, what a ray's hit gives)
+    -> the tree light that stands for it (``NO_LEAF`` for the other ids); ``emitter``: the
+    index into ``scene.emitters()`` of each leaf of ``leaves``."""
+    ids = np.asarray(dr.reinterpret_array(mi.UInt32, scene.emitters_dr()), np.int64)
+    table = np.full(int(ids.max()) + 1 if ids.size else 1, NO_LEAF, np.uint32)
+    table[ids[emitter]] = leaves
+    return u32(table)
 
 
 mi.register_integrator("lightcuts", lambda props: LightcutsIntegrator(props))
