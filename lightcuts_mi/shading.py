@@ -37,6 +37,7 @@ class ShadingPoints:
     sample: object = None    #: sample index within its pixel in the camera pass (UInt32)
     pos: object = None       #: the camera sample's position in the crop window (Point2f,
                              #: pixels): where the reconstruction filter splats it
+    depth: int = 0           #: the path depth of the points (the camera's delta bounces)
 
     def __post_init__(self):
         if self.bsdf is None:
@@ -54,7 +55,8 @@ class ShadingPoints:
                             dr.gather(mi.UInt32, self.pixel, idx),
                             dr.gather(mi.BSDFPtr, self.bsdf, idx),
                             None if self.sample is None else dr.gather(mi.UInt32, self.sample, idx),
-                            None if self.pos is None else dr.gather(mi.Point2f, self.pos, idx))
+                            None if self.pos is None else dr.gather(mi.Point2f, self.pos, idx),
+                            self.depth)
         dr.eval(out.si, out.weight, out.pixel, out.bsdf)
         return out
 
@@ -132,10 +134,13 @@ class Splat:
 
 
 def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
-                max_delta_depth: int, emitters: bool = True) -> CameraPass:
+                max_delta_depth: int, emitters: bool = True, max_depth: int = -1) -> CameraPass:
     """Trace primary rays (and delta chains) and collect the shading points.
-    ``emitters=False``: leave the seen emitters' radiance out (``hide_emitters``; their
-    lookup costs about a second per call with thousands of emitters)."""
+    ``emitters=False``: leave the radiance of the emitters seen directly out
+    (``hide_emitters``, as ``path``'s: those seen through mirrors and glass stay; their
+    lookup costs about a second per call with thousands of emitters). ``max_depth``: as
+    ``path``'s (-1: unbounded): an emitter hit at delta depth k counts if k < max_depth,
+    and the hit becomes a shading point (lit) if k + 1 < max_depth."""
     film = sensor.film()
     size = film.crop_size()
     w, h = int(size[0]), int(size[1])
@@ -168,28 +173,31 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         valid = active & si.is_valid()
         bsdf = si.bsdf(ray)
         flags = bsdf.flags()
+        # (hidden emitters: only those seen directly, as path's hide_emitters)
+        seen_em = (emitters or depth > 0) and (max_depth < 0 or depth < max_depth)
         le = throughput * mi.Color3f(si.emitter(scene, active).eval(si, active)) \
-            if emitters else None
+            if seen_em else None
         # one kernel holds the calls over the scene's shapes, emitters and BSDFs (their
         # code is traced per instance: thousands of emitters make it costly); the splats
         # and gathers below read its results instead of re-tracing them
         dr.eval(si, valid, bsdf, flags, le)
-        if emitters:
+        if seen_em:
             splat.add(emitted, 3, [le.x, le.y, le.z], pos, active)
         if depth == 0:
             seen = valid | (emitters and scene.environment() is not None)
             splat.add(alpha, 1, [mi.Float(1.0)], pos, seen)
         lit = valid & mi.has_flag(flags, mi.BSDFFlags.Smooth)
-        sel = dr.compress(lit)
+        sel = dr.compress(lit) if max_depth < 0 or depth + 1 < max_depth else \
+            dr.zeros(mi.UInt32, 0)
         if dr.width(sel) > 0:
             points.append(ShadingPoints(dr.gather(mi.SurfaceInteraction3f, si, sel),
                                         dr.gather(mi.Color3f, throughput, sel),
                                         dr.gather(mi.UInt32, pixel, sel),
                                         dr.gather(mi.BSDFPtr, bsdf, sel),
                                         sample=dr.gather(mi.UInt32, idx % spp, sel),
-                                        pos=dr.gather(mi.Point2f, pos, sel)))
+                                        pos=dr.gather(mi.Point2f, pos, sel), depth=depth))
         active = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)
-        if depth == max_delta_depth or not dr.any(active):
+        if depth == max_delta_depth or not dr.any(active) or depth + 1 == max_depth:
             break
         bs, bw = bsdf.sample(ctx_delta, si, sampler.next_1d(active), sampler.next_2d(active), active)
         throughput *= mi.Color3f(bw)

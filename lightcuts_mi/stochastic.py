@@ -200,9 +200,9 @@ class StochasticEstimator:
         pkey = dr.opaque(mi.UInt32, key[0]) + (first + sample) * self.PASS_MIX   # per point
         dr.eval(pkey)
         total, rays, size, nxt = self.vertex(pts, cuts, pkey, self.ctx_smooth,
-                                             continue_path=self._lit(1))
+                                             continue_path=self._lit(pts.depth + 1))
         total = mi.Color3d(total)
-        depth = 1
+        depth = pts.depth + 1
         # origin: each vertex's camera point; beta: its throughput from that point
         while nxt is not None and dr.width(nxt[0].pixel) and self._lit(depth):
             vpts, origin, beta, vkey = nxt
@@ -321,7 +321,8 @@ class StochasticEstimator:
         ray = si.spawn_ray(si.to_world(bs.wo))
         hit = self.scene.ray_intersect(ray, active)
         L = dr.zeros(mi.Color3f, P)
-        if self.leaf_of_emitter:
+        delta_lobes = ctx.type_mask != self.ctx_smooth.type_mask
+        if self.leaf_of_emitter or delta_lobes:
             emitter = hit.emitter(self.scene, active)       # (the environment on a miss)
             eid = dr.reinterpret_array(mi.UInt32, emitter)
             Le = mi.Color3f(emitter.eval(hit, active))
@@ -330,15 +331,22 @@ class StochasticEstimator:
             delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
             # (one kernel holds the calls over the emitters: see shading.camera_pass)
             dr.eval(hit, eid, Le, p_e, delta)
+            lit = active & (eid > 0) & (dr.max(Le) > 0)
+            leafless = mi.Bool(lit)
             for kind, table in self.leaf_of_emitter.items():
-                ok = active & (eid < dr.width(table))
+                ok = lit & (eid < dr.width(table))
                 leaf = dr.gather(mi.UInt32, table, eid, ok)
-                q = ok & (leaf != NO_LEAF) & (dr.max(Le) > 0)
+                q = ok & (leaf != NO_LEAF)
+                leafless &= ~q
                 if not dr.any(q):
                     continue
                 p_cut = self.leaf_probability(kind, pdata, cuts.get(kind), leaf, q, P)
                 wb = dr.select(delta, 1.0, mis_weight(bs.pdf, p_cut * p_e, self.heuristic))
                 L += dr.select(q, w * Le * wb, 0.0)
+            if delta_lobes:
+                # an emitter that is VPLs: they light the smooth lobes, not the delta ones
+                # (light through glass onto a deeper vertex: its caustic)
+                L += dr.select(leafless & delta, w * Le, 0.0)
         traced = mi.UInt32(active)
         dr.eval(L, traced)
         if not continue_path:
@@ -350,7 +358,7 @@ class StochasticEstimator:
         vpts = ShadingPoints(vsi, dr.gather(mi.Color3f, pts.weight, go),
                              dr.gather(mi.UInt32, pts.pixel, go), vsi.bsdf(),
                              None if pts.sample is None else dr.gather(mi.UInt32, pts.sample, go),
-                             None)
+                             None, pts.depth + 1)
         vkey = dr.gather(mi.UInt32, pkey, go) * self.DEPTH_MIX + 0x27D4EB2F
         out = (vpts, go, dr.gather(mi.Color3f, w, go), vkey)
         dr.eval(vpts.si, vpts.bsdf, vpts.weight, vpts.pixel, out[2], vkey)

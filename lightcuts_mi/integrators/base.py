@@ -26,7 +26,11 @@ RENDER_PARAMS = Schema(
     Param("max_delta_depth", int, 6, "delta (mirror/glass) bounces followed from the camera "
           "to the first non-delta surface", minimum=0),
     Param("hide_emitters", bool, False, "do not add the radiance of directly seen emitters "
+          "(as ``path``'s: emitters seen in mirrors and through glass stay) "
           "and of the environment"),
+    Param("max_depth", int, -1, "the longest light path, as ``path``'s ``max_depth`` (-1: "
+          "unbounded, 2: direct light only, 1: emitters only); the camera's delta bounces "
+          "count"),
     Param("batch_size", int, 1 << 21, "working-set budget per kernel launch ((point, VPL) "
           "pairs, cut entries): lower it to save memory", minimum=1024),
 )
@@ -57,6 +61,11 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.max_delta_depth = self.params["max_delta_depth"]
         self.batch_size = self.params["batch_size"]
         self.hide_emitters = self.params["hide_emitters"]
+        self.max_depth = self.params["max_depth"]
+        if self.max_depth == 0 or self.max_depth < -1:
+            raise ValueError(f"parameter 'max_depth': {self.max_depth} is not accepted; an "
+                             "integer >= 1 (2: direct light only, as path's), or -1 for "
+                             "unbounded paths")
         self.stats: dict = {}
         self._render_seed, self._pass = 0, 0   #: of the render (pass) being shaded
         #: the first pass of the camera group being shaded (its points' ``sample`` counts
@@ -137,7 +146,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                     gseed = int(seed) if p == 0 else \
                         (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) & 0x7FFFFFFF
                     group_cam = camera_pass(scene, sensor, gseed, min(group, int(spp) - p),
-                                            self.max_delta_depth, not self.hide_emitters)
+                                            self.max_delta_depth, not self.hide_emitters,
+                                            self.max_depth)
                     times["time_camera_s"] += _now() - tc
                     if p == 0:
                         # float64 sums: atomics add a pixel's samples in a different order
@@ -149,8 +159,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         self.begin_render(group_cam.width, group_cam.height, int(spp))
                     weights += group_cam.weights
                     alpha += group_cam.alpha
-                    if not self.hide_emitters:
-                        image += group_cam.emitted
+                    image += group_cam.emitted   # (hide_emitters: seen through delta only)
                 if self.pass_independent and p % group:
                     continue                 # (shaded with the first pass of its group)
                 self._group_start = p - p % group

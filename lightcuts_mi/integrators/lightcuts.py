@@ -133,10 +133,8 @@ SCHEMA = Schema(
           "VPLs (instant radiosity, ``indirect_vpls``, clamped); ``paths`` (stochastic): "
           "path-traced indirect light, every path vertex lit by one light per tree drawn "
           "from its root and by its BSDF direction (MIS), Russian roulette as ``path``, up "
-          "to ``max_depth``: unbiased, it converges to ``path``'s image",
+          "to ``max_depth`` (-1: until Russian roulette ends them): unbiased, it converges to ``path``'s image",
           choices=("vpls", "paths"), default_text="``vpls``"),
-    Param("max_depth", int, -1, "with ``indirect=\"paths\"``: the longest path, as "
-          "``path``'s ``max_depth`` (-1: unbounded, 2: direct light only)"),
     Param("rr_depth", int, 5, "with ``indirect=\"paths\"``: the depth from which Russian "
           "roulette ends paths (as ``path``'s)", minimum=1),
     VPL_PARAMS, RENDER_PARAMS,
@@ -179,11 +177,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.emitter_leaves = v["emitter_leaves"]
         self.env_leaves = v["env_leaves"]
         self.mis, self.mis_heuristic = v["mis"], v["mis_heuristic"]
-        self.indirect, self.max_depth, self.rr_depth = v["indirect"], v["max_depth"], v["rr_depth"]
-        if self.max_depth == 0 or self.max_depth < -1:
-            raise ValueError(f"parameter 'max_depth': {self.max_depth} is not accepted; an "
-                             "integer >= 1 (2: direct light only, as path's), or -1 for "
-                             "unbounded paths")
+        self.indirect, self.rr_depth = v["indirect"], v["rr_depth"]
         if self.indirect == "paths":
             if self.estimator != "stochastic":
                 raise ValueError("parameter 'indirect': 'paths' needs "
@@ -352,6 +346,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "shadow_rays": c["shadow_rays"],
             "shadow_rays_reused": c["shadow_rays_reused"],
             "estimator": self.estimator,
+            "indirect": self.indirect,
+            "max_depth": self.max_depth,
+            "mis": bool(self.estimator == "stochastic" and self.mis),
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
