@@ -546,7 +546,8 @@ def _timed_render(scene, integ, spp: int, seed: int) -> tuple[np.ndarray, float]
 
 def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
                     vpl: dict | None = None, ref_spp: int = 4096, cache_dir: str | None = None,
-                    modes=EQUAL_TIME_MODES, tick: Callable[[str], None] | None = None) -> list[dict]:
+                    modes=EQUAL_TIME_MODES, tick: Callable[[str], None] | None = None,
+                    max_depth: int | None = None) -> list[dict]:
     """Every mode and Mitsuba's ``path`` at equal time, against a cached high-spp ``path``
     reference (same ``max_depth``; emitters hidden, and the pixels that see an emitter left
     out of the metrics: :func:`~lightcuts_mi.reference.emitter_pixels`). A budget ``b`` is ``b`` times the time of one
@@ -554,7 +555,8 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
     from a fit ``a + b spp`` of its renders at 1 and 4 spp or more (until the samples cost
     as much as the call; every mode pays a fixed cost
     per call: Mitsuba traces the shapes' and emitters' calls anew, about a second with
-    thousands of emitters), and is then timed at that spp. Rows: scene,
+    thousands of emitters), and is then timed at that spp. ``max_depth``: given, the
+    reference's, ``path``'s and every mode's (``indirect="paths"`` modes need it). Rows: scene,
     budget, mode, spp, time, relMSE (floor 0.01), mean relative error, bias of the mean."""
     from .metrics import compare
     from .reference import emitter_pixels, path_max_depth, render_reference
@@ -565,6 +567,8 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
     ensure_scene(scene_path)
     depth = path_max_depth(int(vpl.get("indirect_depth", 1))) if vpl.get("indirect_vpls") \
         else 2
+    if max_depth is not None:
+        depth = int(max_depth)
     scene = load_scene(scene_path, res=res)
     tick(f"{_stem(scene_path)} reference ({ref_spp} spp)")
     # passes of up to 4M paths (Mitsuba's path pays a fixed cost per call)
@@ -579,6 +583,8 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
             d["max_depth"] = depth
         else:
             d.update(vpl)
+            if max_depth is not None:
+                d["max_depth"] = depth
         integ[m] = mi.load_dict(d)
     frame, fixed, per = {}, {}, {}
     for m, _ in modes:                    # warm-up (kernels); the cost per call and per spp

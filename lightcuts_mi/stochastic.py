@@ -288,7 +288,8 @@ class StochasticEstimator:
             scatter_add(size, 1, point)
             dr.eval(total, rays, size)
         nxt = None
-        if self.bsdf_mis or continue_path:
+        # (a path vertex's delta lobes: the light of an emitter seen through them)
+        if self.bsdf_mis or continue_path or ctx.type_mask != self.ctx_smooth.type_mask:
             L, traced, nxt = self.bsdf_sample(pts, pdata, cuts, pkey, ctx, continue_path)
             total += mi.Color3d(L)
             rays += traced

@@ -98,6 +98,7 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
 @pytest.mark.parametrize("name, params, depth", [
     ("cbox_area.xml", dict(area_vpls=256), 3),           # indirect light, a big area light
     ("cbox_area.xml", dict(area_vpls=256), -1),          # every bounce (Russian roulette)
+    ("glossy_delta.xml", dict(area_vpls=256), 3),        # glossy lobes, glass and mirrors
     ("env_spheres.xml", dict(env_vpls=64), 3),           # an environment map, one leaf
     ("bulbs.xml", dict(area_vpls=16), 3),                # 2,194 emitter leaves with MIS,
                                                          # chrome and glossy lobes
@@ -117,13 +118,18 @@ def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
 
 def test_mis_direct_light_converges_on_glossy_many_lights(tmp_path):
     """Direct light (``max_depth`` 2) with MIS, balance and power heuristics, on the bulb
-    street (chrome, glossy and diffuse surfaces): the image mean within 1% of ``path``."""
+    street (chrome, glossy and diffuse surfaces): the image mean of two seeds within 1.5% of
+    ``path``'s (its 2,048-spp reference at 32x24 is itself noisy: light sampling alone
+    measured -0.8% at 64x48), and within 0.5% of light sampling alone (MIS adds no bias)."""
+    _, alone, _ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis=False), 2, 32,
+                             tmp_path=tmp_path)
     for h in ("balance", "power"):
-        outs, _, integ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis_heuristic=h), 2, 32,
+        _, both, integ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis_heuristic=h), 2, 32,
                                     tmp_path=tmp_path)
         assert integ.strategy.estimator.bsdf_mis
-        for o in outs:
-            assert abs(o["mean_bias"]) < 0.01, (h, o["mean_bias"])
+        assert abs(both["mean_bias"]) < 0.015, (h, both["mean_bias"])
+        assert abs(both["mean_bias"] - alone["mean_bias"]) < 0.005, \
+            (h, both["mean_bias"], alone["mean_bias"])
 
 
 @pytest.mark.parametrize("params, what", [

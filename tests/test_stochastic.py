@@ -223,15 +223,17 @@ def test_which_lights_are_pass_independent():
     assert not flag("lights_sphere.xml")                          # bounded: VPL leaves
     assert flag("lights_sphere.xml", fresh_vpls=False)
     assert flag("point_spot.xml")                    # two points and a spot: no VPL drawn
-    assert not flag("env_constant.xml", estimator="stochastic")   # environment VPLs
-    assert flag("env_constant.xml", estimator="stochastic", env_leaves=True)
+    assert not flag("env_constant.xml", estimator="stochastic", env_leaves=False)  # its VPLs
+    assert flag("env_constant.xml", estimator="stochastic")       # the environment: a leaf
 
 
+@pytest.mark.parametrize("mis, leaves", [(True, 1), (False, 16)])
 @pytest.mark.parametrize("name", ["env_spheres.xml", "courtyard.xml"])
-def test_environment_leaves_converge_to_the_path_tracer(name, tmp_path):
-    """``env_leaves``: the environment is 16 leaves, each for 1/16 of it, drawn by its own
-    importance map: 64 passes have the image mean of path (max_depth 2) within 1% (measured
-    -0.14% and -0.17% at 48x36), and the lights are pass-independent."""
+def test_environment_leaves_converge_to_the_path_tracer(name, mis, leaves, tmp_path):
+    """``env_leaves``: the environment is one leaf (with MIS; without, 16 leaves, each for
+    1/16 of it), drawn by its own importance map: 64 passes have the image mean of path
+    (max_depth 2) within 1% (measured -0.14% and -0.17% at 48x36 with 16 leaves), and the
+    lights are pass-independent."""
     path = os.path.join(SCENES, name)
     scene = load_scene(path, res=RES)
     ref, _ = render_reference(path, max_depth=2, spp=2048, res=RES, spp_per_pass=2048,
@@ -239,7 +241,7 @@ def test_environment_leaves_converge_to_the_path_tracer(name, tmp_path):
     keep = ~emitter_pixels(scene)
     integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": "spatial",
                           "area_vpls": 64, "env_vpls": 256, "env_leaves": True,
-                          "hide_emitters": True})
+                          "mis": mis, "hide_emitters": True})
     out = compare(np.array(integ.render(scene, seed=0, spp=64)), ref, mask=keep, with_flip=False)
-    assert integ.trees["directional"].n_lights == 16 and integ.pass_independent
+    assert integ.trees["directional"].n_lights == leaves and integ.pass_independent
     assert abs(out["mean_bias"]) < 0.01, out
