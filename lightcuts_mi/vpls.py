@@ -52,10 +52,14 @@ VPL_PARAMS = Schema(
           "``sample_position``)", minimum=0),
     Param("env_vpls", int, 1024, "directional VPLs per ``envmap``/``constant`` emitter "
           "(importance-sampled)", minimum=0),
-    Param("indirect_vpls", int, 0, "light paths traced for indirect VPLs (instant "
-          "radiosity); 0: direct lighting only", minimum=0),
-    Param("indirect_depth", int, 1, "bounces of indirect light carried by the indirect VPLs",
-          minimum=0),
+    Param("indirect_vpls", int, -1, "light paths traced for indirect VPLs (instant "
+          "radiosity); 0: direct lighting only; -1: chosen from the image size (the "
+          "pixels / 4, 4096 to 65536) when ``max_depth`` asks for indirect light, else 0 "
+          "(``integrator.stats['indirect_vpls']`` says what was used)", minimum=-1,
+          default_text="-1 (auto)"),
+    Param("indirect_depth", int, -1, "bounces of indirect light carried by the indirect VPLs; "
+          "-1: ``max_depth - 2`` (unbounded ``max_depth``: up to 32, the light paths end "
+          "by Russian roulette)", minimum=-1, default_text="-1 (from ``max_depth``)"),
     Param("indirect_clamp", float, 0.05, "minimum distance for indirect VPLs, as a fraction "
           "of the scene's bounding-box diagonal (their geometric term is clamped to "
           "``1/d_min^2``); direct VPLs are unclamped", minimum=0.0),
@@ -77,20 +81,42 @@ class VPLOptions:
 
     area_vpls: int = VPL_PARAMS["area_vpls"].default
     env_vpls: int = VPL_PARAMS["env_vpls"].default
-    indirect_vpls: int = VPL_PARAMS["indirect_vpls"].default
-    indirect_depth: int = VPL_PARAMS["indirect_depth"].default
+    #: (the XML's -1 defaults are resolved by :meth:`from_values` and :meth:`resolved`)
+    indirect_vpls: int = 0
+    indirect_depth: int = 1
     indirect_clamp: float = VPL_PARAMS["indirect_clamp"].default
     vpl_seed: int = VPL_PARAMS["vpl_seed"].default
     fresh_vpls: bool = VPL_PARAMS["fresh_vpls"].default
 
     #: the indirect clamp distance shrinks over the passes as (pass + 1)^-CLAMP_DECAY
     CLAMP_DECAY = 1.0 / 6.0
+    #: indirect bounces of the VPLs' light paths at an unbounded ``max_depth``
+    UNBOUNDED_DEPTH = 32
 
     @classmethod
-    def from_values(cls, values: dict) -> "VPLOptions":
-        """The options from a :meth:`Schema.read` of (a schema containing) VPL_PARAMS."""
+    def from_values(cls, values: dict, max_depth: int = -1) -> "VPLOptions":
+        """The options from a :meth:`Schema.read` of (a schema containing) VPL_PARAMS;
+        ``indirect_depth`` -1 becomes ``max_depth - 2``, ``indirect_vpls`` -1 (auto)
+        stays -1 for :meth:`resolved` (0 when ``max_depth`` asks for direct light only)."""
         o = cls(**{k: values[k] for k in VPL_PARAMS.names()})
+        if o.indirect_depth == -1:
+            o.indirect_depth = cls.UNBOUNDED_DEPTH if max_depth < 0 else max(max_depth - 2, 0)
+        if o.indirect_vpls == -1 and o.indirect_depth == 0:
+            o.indirect_vpls = 0
         o.validate()
+        return o
+
+    @staticmethod
+    def auto_indirect_vpls(pixels: int) -> int:
+        """The indirect light paths of ``indirect_vpls=-1`` for an image of ``pixels``."""
+        return int(np.clip(pixels // 4, 4096, 65536))
+
+    def resolved(self, pixels: int) -> "VPLOptions":
+        """These options with ``indirect_vpls`` -1 (auto) chosen for an image of ``pixels``."""
+        if self.indirect_vpls != -1:
+            return self
+        o = VPLOptions(**vars(self))
+        o.indirect_vpls = self.auto_indirect_vpls(pixels)
         return o
 
     def for_pass(self, p: int) -> "VPLOptions":
@@ -114,7 +140,8 @@ class VPLOptions:
             p.check(getattr(self, p.name))
         if self.indirect_vpls > 0 and self.indirect_depth < 1:
             raise ValueError("parameter 'indirect_depth' must be >= 1 when indirect_vpls > 0 "
-                             f"(got {self.indirect_depth})")
+                             f"(got {self.indirect_depth}; max_depth=2 means direct light "
+                             "only)")
 
 
 @dataclass

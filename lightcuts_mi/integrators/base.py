@@ -57,15 +57,16 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         super().__init__(props)
         #: every XML parameter's value (read once, checked, by :attr:`SCHEMA`)
         self.params = self.SCHEMA.read(props)
-        self.vpl_options = VPLOptions.from_values(self.params)
-        self.max_delta_depth = self.params["max_delta_depth"]
-        self.batch_size = self.params["batch_size"]
-        self.hide_emitters = self.params["hide_emitters"]
         self.max_depth = self.params["max_depth"]
         if self.max_depth == 0 or self.max_depth < -1:
             raise ValueError(f"parameter 'max_depth': {self.max_depth} is not accepted; an "
                              "integer >= 1 (2: direct light only, as path's), or -1 for "
                              "unbounded paths")
+        #: the VPL options as given (``indirect_vpls`` -1: chosen per image by render())
+        self.vpl_options = VPLOptions.from_values(self.params, self.max_depth)
+        self.max_delta_depth = self.params["max_delta_depth"]
+        self.batch_size = self.params["batch_size"]
+        self.hide_emitters = self.params["hide_emitters"]
         self.stats: dict = {}
         self._render_seed, self._pass = 0, 0   #: of the render (pass) being shaded
         #: the first pass of the camera group being shaded (its points' ``sample`` counts
@@ -76,6 +77,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         #: a camera group's samples are shaded together, in the same kernels
         self.pass_independent = False
         self._vpl_cache = None
+        self._render_vpls = self.vpl_options.resolved(0)   #: of the render (auto resolved)
         self._emitters = None   #: (id(scene), SceneEmitters) of the last scene
         #: optional ``callable(phase: str, done: int, total: int)``, told of the progress of
         #: the phases (the command line draws a progress bar with it on a terminal)
@@ -94,7 +96,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         lights are :attr:`pass_independent`); the last set made is kept and re-used while
         the scene and parameters stay the same (renders of one pass, ``fresh_vpls`` off,
         pass-independent lights)."""
-        opts = self.vpl_options.for_pass(0 if self.pass_independent else p)
+        opts = self._render_vpls.for_pass(0 if self.pass_independent else p)
         key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
         if self._vpl_cache is None or self._vpl_cache[0] != key:
@@ -107,6 +109,11 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
 
     def _prepare_lights(self, scene: "mi.Scene", vpls: VPLSet) -> None:
         """Hook for per-VPL-set preprocessing (light trees)."""
+
+    def indirect_by_vpls(self) -> bool:
+        """Whether the indirect light (``max_depth``) comes from indirect VPLs (the
+        ``indirect_vpls=-1`` default then chooses their number)."""
+        return True
 
     # ---------------------------------------------------------------- render
     def render(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
@@ -131,6 +138,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                                "time_shading_s"), 0.0)
         n_points = 0
         size = sensor.film().crop_size()
+        self._render_vpls = self.vpl_options.resolved(int(size[0] * size[1])) \
+            if self.indirect_by_vpls() else VPLOptions(**dict(vars(self.vpl_options),
+                                                          indirect_vpls=0))
         group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
         with dr.suspend_grad():
             for p in range(int(spp)):
@@ -193,6 +203,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "vpls_by_source": dict(vpls.counts),
             "indirect_clamp_g": vpls.clamp_g,
             "fresh_vpls": bool(self.vpl_options.fresh_vpls),
+            "indirect_vpls": int(self._render_vpls.indirect_vpls),
+            "indirect_vpls_auto": self.vpl_options.indirect_vpls == -1,
+            "indirect_depth": int(self._render_vpls.indirect_depth),
+            "max_depth": int(self.max_depth),
             "shading_points": n_points,
             **times,          # VPLs: 0 when re-used from an earlier render; trees (lightcuts)
             "time_total_s": _now() - t0,

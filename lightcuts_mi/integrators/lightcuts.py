@@ -129,12 +129,13 @@ SCHEMA = Schema(
           "continues the path"),
     Param("mis_heuristic", str, "balance", "stochastic with ``mis``: the MIS weights, "
           "``balance`` or ``power`` (Veach's heuristics)", choices=("balance", "power")),
-    Param("indirect", str, lambda v: "vpls", "``vpls``: indirect light from the indirect "
+    Param("indirect", str, lambda v: "paths" if v["estimator"] == "stochastic" else "vpls", "``vpls``: indirect light from the indirect "
           "VPLs (instant radiosity, ``indirect_vpls``, clamped); ``paths`` (stochastic): "
           "path-traced indirect light, every path vertex lit by one light per tree drawn "
           "from its root and by its BSDF direction (MIS), Russian roulette as ``path``, up "
           "to ``max_depth`` (-1: until Russian roulette ends them): unbiased, it converges to ``path``'s image",
-          choices=("vpls", "paths"), default_text="``vpls``"),
+          choices=("vpls", "paths"), default_text='``paths`` with ``estimator="stochastic"``, '
+          'else ``vpls``'),
     Param("rr_depth", int, 5, "with ``indirect=\"paths\"``: the depth from which Russian "
           "roulette ends paths (as ``path``'s)", minimum=1),
     VPL_PARAMS, RENDER_PARAMS,
@@ -239,6 +240,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
         if self._materials is None or self._materials[0] != id(scene):   # once per scene
             self._materials = (id(scene), build_material_table(scene))
         self.materials = self._materials[1]
+
+    def indirect_by_vpls(self) -> bool:
+        return self.indirect == "vpls"
 
     def _seedless(self, scene, kind: str, lights) -> bool:
         """Whether every light of a tree is the same in every pass: a leaf that stands for
@@ -347,7 +351,6 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "shadow_rays_reused": c["shadow_rays_reused"],
             "estimator": self.estimator,
             "indirect": self.indirect,
-            "max_depth": self.max_depth,
             "mis": bool(self.estimator == "stochastic" and self.mis),
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
