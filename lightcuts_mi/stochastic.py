@@ -22,11 +22,24 @@ is ``M L_e V / (p(leaf) p(w))`` with the direction w drawn by the emitter itself
 ``sample_direction``: solid-angle sampling of a sphere, area sampling of a mesh, as in
 ``path``). Direct light then converges to the emitters' own integral whatever the VPLs
 (they only place the leaf's representative for the cut selection), and the tree has one
-leaf per bulb instead of one per VPL. (Multiple importance sampling of these leaves with
-one BSDF sample per point was tried and measured worse on the bulb street: the rare BSDF
-hits of small bulbs add more variance than they remove.) Only near an emitter that
-Mitsuba samples by area does a leaf draw some of its directions by the BSDF
-(:meth:`StochasticEstimator._emitter_sample`): there area sampling alone is unbounded.
+leaf per bulb instead of one per VPL. An environment emitter is one leaf too
+(``env_leaves``), drawn by its own importance map.
+
+MIS (``mis``, on by default): every point also draws one BSDF direction (its smooth lobes:
+the camera pass follows the delta ones). An emitter it hits that a leaf stands for adds
+``f L_e / p_b`` with the weight of ``p_b`` against ``p(leaf | cut) p_e`` (balance or power
+heuristic), and each leaf's own sample gets the complementary weight: ``p(leaf | cut)`` is
+the probability that the point's cut draws the leaf (:meth:`StochasticEstimator.
+leaf_probability`: the cut node that holds it, then the descent's choices toward it, as
+pbrt-v4's ``BVHLightSampler::PMF``), the very number the descent drew it with, so the
+two weights of a direction sum to 1. On a near-specular lobe the BSDF direction finds the
+bulb that a light drawn by importance misses. The variance it removes, split by material,
+is measured by ``benchmarks/bench_mis_variance.py`` (README).
+
+Path-traced indirect light (``max_depth``, ``indirect="paths"``): the BSDF direction
+continues a path; every vertex it reaches is estimated like a point whose cut is the trees'
+roots (one light per kind), with its own BSDF direction (every lobe: a delta lobe sees the
+emitters whole), Russian roulette as ``path``'s: :meth:`StochasticEstimator.estimate`.
 
 The random number of each (point, node) entry, and of each level of its descent, is a
 hash of the point's pixel, the node, the level and the render key (seed, the point's

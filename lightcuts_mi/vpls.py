@@ -377,6 +377,10 @@ def generate_vpls(scene: "mi.Scene", opts: VPLOptions,
     one call over an array of emitters, never one call per emitter; the random numbers are
     drawn per emitter in the emitters' process-independent order, so a seed gives the same
     VPLs in every process."""
+    if opts.indirect_vpls < 0:
+        raise ValueError("parameter 'indirect_vpls': -1 (auto) is chosen per image by the "
+                         "integrators; resolve it first (VPLOptions.resolved(pixels)) or give "
+                         "a count >= 0")
     opts.validate()
     em = emitters if emitters is not None else SceneEmitters.of(scene)
     rng = np.random.default_rng(opts.vpl_seed)

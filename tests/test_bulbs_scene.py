@@ -117,7 +117,7 @@ def test_emitter_counts(loaded):
 def test_variants_emit_the_same_power(loaded):
     power = {}
     for name, av in (("bulbs", 8), ("bulbs_mesh", 8 * N_BULBS)):
-        vpls = mi.load_dict({"type": "vpl", "area_vpls": av}).vpls(loaded[name])
+        vpls = mi.load_dict({"type": "vpl", "area_vpls": av, "indirect_vpls": 0}).vpls(loaded[name])
         assert vpls.by_kind()["oriented"] == 8 * N_BULBS
         I = vpls.lights["oriented"].numpy()["intensity"].astype(np.float64)
         power[name] = np.pi * I.sum(0)          # an oriented VPL of intensity I emits pi I

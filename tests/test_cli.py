@@ -60,7 +60,7 @@ def test_render_happy_path(tmp_path, integrator):
     out = tmp_path / "out" / "img.exr"          # the folder is created after the render
     stats_json = tmp_path / "stats" / "s.json"
     args = ["render", CBOX_AREA, "-o", out, "--res", "32x32", "--spp", "2",
-            "-D", "area_vpls=64", "--stats-json", stats_json]
+            "-D", "area_vpls=64", "-D", "indirect_vpls=0", "--stats-json", stats_json]
     if integrator == "vpl":
         args += ["--integrator", "vpl"]          # lightcuts: the default for a 'path' scene
     p = cli(*args, cwd=tmp_path)
@@ -172,6 +172,7 @@ def test_render_scene_integrator_defaults_and_merge(tmp_path):
     start, end = text.index('<integrator type="path">'), text.index("</integrator>") + 13
     text = (text[:start] + '<include filename="frag.xml"/>'
             '<integrator type="vpl"><integer name="area_vpls" value="32"/>'
+            '<integer name="indirect_vpls" value="0"/>'
             '<integer name="vpl_seed" value="3"/></integrator>' + text[end:])
     text = text.replace('value="0.63, 0.065, 0.05"', 'value="$red_r, 0.065, 0.05"')
     (tmp_path / "own.xml").write_text(text)

@@ -24,7 +24,10 @@ MODES = {"none": {}, "spatial": {"coherence": "spatial"},
          # emitter leaves, fresh indirect VPLs per pass
          "stochastic": {"coherence": "spatial", "estimator": "stochastic", "spp": 2},
          # emitter leaves only: pass-independent lights, the passes shaded together
-         "stochastic-leaves": {"estimator": "stochastic", "indirect_vpls": 0, "spp": 3}}
+         "stochastic-leaves": {"estimator": "stochastic", "indirect_vpls": 0, "spp": 3},
+         # MIS and path-traced indirect light
+         "stochastic-paths": {"estimator": "stochastic", "indirect_vpls": 0, "max_depth": 4,
+                              "spp": 2}}
 for mode, p in MODES.items():
     p = dict(p)
     spp = p.pop("spp", 1)

@@ -25,7 +25,7 @@ def _render(scene, integrator: dict, spp: int = 8, seed: int = 3) -> np.ndarray:
     return np.array(mi.render(scene, integrator=mi.load_dict(integrator), spp=spp, seed=seed))
 
 
-EXACT = {"type": "lightcuts", "error_threshold": 0.0, "area_vpls": 64}
+EXACT = {"type": "lightcuts", "error_threshold": 0.0, "area_vpls": 64, "max_depth": 2}
 
 
 def test_gaussian_filter_is_honoured_and_matches_vpl():
@@ -34,7 +34,7 @@ def test_gaussian_filter_is_honoured_and_matches_vpl():
     checkerboard's edges are blurred) and differs from it."""
     g, box = _scene({"type": "gaussian"}), _scene({"type": "box"})
     lc = _render(g, EXACT)
-    vpl = _render(g, {"type": "vpl", "area_vpls": 64})
+    vpl = _render(g, {"type": "vpl", "area_vpls": 64, "max_depth": 2})
     assert np.allclose(lc, vpl, rtol=1e-3, atol=1e-5)
     lb = _render(box, EXACT)
     rel = np.abs(lc - lb).mean() / lb.mean()

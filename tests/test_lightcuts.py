@@ -14,7 +14,7 @@ RES = (32, 32)
 
 SCENE_VPLS = {  # every light kind and BSDF family of the project's scenes
     "cbox_area.xml": dict(area_vpls=1024, indirect_vpls=2048),
-    "env_spheres.xml": dict(env_vpls=2048),
+    "env_spheres.xml": dict(env_vpls=2048, indirect_vpls=0),
     "point_spot.xml": dict(indirect_vpls=2048),
     "glossy_delta.xml": dict(area_vpls=1024, indirect_vpls=1024),
 }

@@ -88,7 +88,7 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
                               spp_per_pass=ref_spp, cache_dir=str(tmp_path), hide_emitters=True)
     keep = ~emitter_pixels(scene)
     integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "hide_emitters": True,
-                          **params})
+                          "max_depth": max_depth, **params})
     imgs = [np.array(integ.render(scene, seed=s, spp=spp)) for s in range(2)]
     outs = [compare(i, ref, mask=keep, with_flip=False) for i in imgs]
     both = compare(0.5 * (imgs[0] + imgs[1]), ref, mask=keep, with_flip=False)

@@ -98,7 +98,7 @@ def test_light_variants_emit_the_same_power():
     powers = {}
     for shape in lights.LIGHT_SHAPES:
         scene = load_scene(str(SCENES / f"lights_{shape}.xml"), res=(8, 6))
-        integ = mi.load_dict({"type": "vpl", "area_vpls": 256})
+        integ = mi.load_dict({"type": "vpl", "area_vpls": 256, "indirect_vpls": 0})
         vpls = integ.vpls(scene)
         assert vpls.by_kind()["oriented"] == 256 * len(lights.LAMP_CENTRES)
         I = vpls.lights["oriented"].numpy()["intensity"].astype(np.float64)

@@ -25,9 +25,12 @@ def test_stochastic_is_unbiased_against_the_vpl_sum(name, params, coherence):
     1/sqrt(N) (the relMSE of the mean ~1/N of one frame's). Emitter leaves off: with them
     the estimate is of the emitters' own integral, not of the VPL sum."""
     scene = load_scene(os.path.join(SCENES, name), res=RES)
-    common = dict(fresh_vpls=False, hide_emitters=True, **params)
+    # (direct light; the cbox's indirect VPLs: one bounce)
+    common = dict(fresh_vpls=False, hide_emitters=True,
+                  max_depth=3 if params.get("indirect_vpls") else 2, **params)
     vpl = mi.load_dict({"type": "vpl", **common})
-    st = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": coherence,
+    st = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
+                       "coherence": coherence,
                        "cut_size": 8, "emitter_leaves": False, **common})
     N = 12
     ref = np.array([np.array(vpl.render(scene, seed=s, spp=1)) for s in range(N)])
@@ -44,7 +47,8 @@ def test_members_use_their_representatives_cut():
     """spatial + stochastic: the search runs once per cluster (representatives only), and
     every clustered point's cut size is its representative's."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(48, 48))
-    st = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": "spatial",
+    st = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
+                       "coherence": "spatial",
                        "area_vpls": 512, "aovs": True, "fresh_vpls": False})
     st.render(scene, seed=0, spp=1)
     sp = st.stats["spatial"]
@@ -52,7 +56,8 @@ def test_members_use_their_representatives_cut():
     # the search's nodes are the representatives' (one per cluster) only
     assert st.stats["nodes_evaluated"] == sp["rep_nodes"]
     assert sp["shared_cut_entries"] >= st.stats["shading_points"]
-    none = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "area_vpls": 512,
+    none = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
+                         "area_vpls": 512,
                          "fresh_vpls": False})
     none.render(scene, seed=0, spp=1)
     assert st.stats["nodes_evaluated"] < 0.5 * none.stats["nodes_evaluated"]
@@ -63,7 +68,7 @@ def test_clustered_points_get_the_common_cut_entries():
     from lightcuts_mi.shading import camera_pass
 
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(24, 24))
-    integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+    integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
                           "coherence": "spatial", "area_vpls": 256})
     vpls = integ.vpls(scene)
     cam = camera_pass(scene, scene.sensors()[0], 0, 1, 0)
@@ -99,7 +104,7 @@ def test_passes_with_fresh_vpls_converge_to_the_path_tracer(name, vpls, tol, fix
     keep = ~emitter_pixels(scene)
     out = {}
     for fresh in (True, False):
-        integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+        integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
                               "coherence": "spatial", "area_vpls": vpls, "fresh_vpls": fresh,
                               "emitter_leaves": False, "hide_emitters": True})
         out[fresh] = compare(np.array(integ.render(scene, seed=0, spp=32)), ref, mask=keep,
@@ -126,7 +131,7 @@ def test_emitter_leaves_converge_to_the_path_tracer(name, tol, tmp_path):
     keep = ~emitter_pixels(scene)
     out = {}
     for leaves in (True, False):
-        integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+        integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
                               "coherence": "spatial", "area_vpls": 8, "emitter_leaves": leaves,
                               "hide_emitters": True})
         out[leaves] = compare(np.array(integ.render(scene, seed=0, spp=32)), ref, mask=keep,
@@ -169,7 +174,7 @@ def test_unknown_estimator_lists_the_accepted_values():
     with pytest.raises(Exception, match="estimator.*bounded, stochastic"):
         mi.load_dict({"type": "lightcuts", "estimator": "random"})
     with pytest.raises(Exception, match="coherence.*stochastic"):
-        mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
+        mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
                       "coherence": "reconstruction"})
 
 
@@ -194,7 +199,7 @@ def test_pass_independent_lights_shade_a_camera_group_together(coherence):
     render's bit for bit (fixed VPLs: the same trees in both); with ``spatial`` (clusters
     of several passes' points) the image mean is the same within noise."""
     scene = load_scene(os.path.join(SCENES, "lights_sphere.xml"), res=RES)
-    d = {"type": "lightcuts", "estimator": "stochastic", "coherence": coherence,
+    d = {"type": "lightcuts", "estimator": "stochastic", "max_depth": 2, "coherence": coherence,
          "area_vpls": 8, "hide_emitters": True, "fresh_vpls": False}
     together = mi.load_dict(d)
     a = np.array(together.render(scene, seed=5, spp=8))
@@ -222,7 +227,8 @@ def test_which_lights_are_pass_independent():
     assert not flag("lights_sphere.xml", estimator="stochastic", indirect_vpls=256)
     assert not flag("lights_sphere.xml")                          # bounded: VPL leaves
     assert flag("lights_sphere.xml", fresh_vpls=False)
-    assert flag("point_spot.xml")                    # two points and a spot: no VPL drawn
+    # two points and a spot, direct light: no VPL drawn
+    assert flag("point_spot.xml", max_depth=2)
     assert not flag("env_constant.xml", estimator="stochastic", env_leaves=False)  # its VPLs
     assert flag("env_constant.xml", estimator="stochastic")       # the environment: a leaf
 
@@ -239,7 +245,8 @@ def test_environment_leaves_converge_to_the_path_tracer(name, mis, leaves, tmp_p
     ref, _ = render_reference(path, max_depth=2, spp=2048, res=RES, spp_per_pass=2048,
                               cache_dir=str(tmp_path), hide_emitters=True)
     keep = ~emitter_pixels(scene)
-    integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "coherence": "spatial",
+    integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
+                          "coherence": "spatial",
                           "area_vpls": 64, "env_vpls": 256, "env_leaves": True,
                           "mis": mis, "hide_emitters": True})
     out = compare(np.array(integ.render(scene, seed=0, spp=64)), ref, mask=keep, with_flip=False)

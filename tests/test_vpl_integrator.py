@@ -59,7 +59,7 @@ def test_direct_lighting_matches_path_tracer(name, refcache):
     scene = load_scene(path, res=RES)
     # emitters hidden on both sides: at 8 spp the pixels on a seen emitter's edge would
     # dominate the mean (its bias moves by +-3% from one camera seed to the next)
-    img, integ = _render(scene, hide_emitters=True, **CASES[name])
+    img, integ = _render(scene, hide_emitters=True, max_depth=2, **CASES[name])
     ref, _ = render_reference(path, max_depth=2, spp=1024, res=RES, cache_dir=refcache,
                               hide_emitters=True)
     same_spp, _ = render_reference(path, max_depth=2, spp=SPP, spp_per_pass=SPP, res=RES,
@@ -84,9 +84,10 @@ def test_shared_cbox_with_indirect_vpls_matches_one_bounce_path_tracing(refcache
     ref, _ = render_reference(cbox(), max_depth=path_max_depth(1), spp=1024, res=RES,
                               cache_dir=refcache, hide_emitters=True)
     common = dict(area_vpls=1024, hide_emitters=True)
-    direct, _ = _render(scene, **common)
-    free, _ = _render(scene, indirect_vpls=20000, indirect_clamp=0.0, **common)
-    clamped, integ = _render(scene, indirect_vpls=20000, indirect_clamp=0.05, **common)
+    direct, _ = _render(scene, max_depth=2, **common)
+    free, _ = _render(scene, indirect_vpls=20000, indirect_clamp=0.0, max_depth=3, **common)
+    clamped, integ = _render(scene, indirect_vpls=20000, indirect_clamp=0.05, max_depth=3,
+                             **common)
     mean = lambda a: float(a.mean())  # noqa: E731
     assert mean(direct) < 0.8 * mean(ref)  # indirect light matters in the Cornell box
     assert abs(mean(free) / mean(ref) - 1) < 0.02

@@ -77,7 +77,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         #: a camera group's samples are shaded together, in the same kernels
         self.pass_independent = False
         self._vpl_cache = None
-        self._render_vpls = self.vpl_options.resolved(0)   #: of the render (auto resolved)
+        self._render_vpls = self.vpl_options   #: of the render (auto resolved: render())
+        self._rendering = False
         self._emitters = None   #: (id(scene), SceneEmitters) of the last scene
         #: optional ``callable(phase: str, done: int, total: int)``, told of the progress of
         #: the phases (the command line draws a progress bar with it on a terminal)
@@ -96,6 +97,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         lights are :attr:`pass_independent`); the last set made is kept and re-used while
         the scene and parameters stay the same (renders of one pass, ``fresh_vpls`` off,
         pass-independent lights)."""
+        if not self._rendering:   # (outside a render: the image of the scene's sensor)
+            self._resolve_vpls(scene.sensors()[0].film())
         opts = self._render_vpls.for_pass(0 if self.pass_independent else p)
         key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
@@ -109,6 +112,14 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
 
     def _prepare_lights(self, scene: "mi.Scene", vpls: VPLSet) -> None:
         """Hook for per-VPL-set preprocessing (light trees)."""
+
+    def _resolve_vpls(self, film: "mi.Film") -> None:
+        """The VPL options of a render to ``film`` (``indirect_vpls=-1``: chosen for its
+        image size, when the indirect light is the VPLs')."""
+        size = film.crop_size()
+        self._render_vpls = self.vpl_options.resolved(int(size[0] * size[1])) \
+            if self.indirect_by_vpls() else VPLOptions(**dict(vars(self.vpl_options),
+                                                          indirect_vpls=0))
 
     def indirect_by_vpls(self) -> bool:
         """Whether the indirect light (``max_depth``) comes from indirect VPLs (the
@@ -138,9 +149,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                                "time_shading_s"), 0.0)
         n_points = 0
         size = sensor.film().crop_size()
-        self._render_vpls = self.vpl_options.resolved(int(size[0] * size[1])) \
-            if self.indirect_by_vpls() else VPLOptions(**dict(vars(self.vpl_options),
-                                                          indirect_vpls=0))
+        self._resolve_vpls(sensor.film())
+        self._rendering = True
         group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
         with dr.suspend_grad():
             for p in range(int(spp)):
@@ -214,6 +224,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "time_cpu_s": time.process_time() - c0,
         })
         self.end_shading()
+        self._rendering = False
         return self._develop(sensor.film(), image, weights, alpha, cam.width, cam.height,
                              develop)
 

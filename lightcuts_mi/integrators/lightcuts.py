@@ -129,16 +129,19 @@ SCHEMA = Schema(
           "continues the path"),
     Param("mis_heuristic", str, "balance", "stochastic with ``mis``: the MIS weights, "
           "``balance`` or ``power`` (Veach's heuristics)", choices=("balance", "power")),
-    Param("indirect", str, lambda v: "paths" if v["estimator"] == "stochastic" else "vpls", "``vpls``: indirect light from the indirect "
-          "VPLs (instant radiosity, ``indirect_vpls``, clamped); ``paths`` (stochastic): "
-          "path-traced indirect light, every path vertex lit by one light per tree drawn "
-          "from its root and by its BSDF direction (MIS), Russian roulette as ``path``, up "
-          "to ``max_depth`` (-1: until Russian roulette ends them): unbiased, it converges to ``path``'s image",
-          choices=("vpls", "paths"), default_text='``paths`` with ``estimator="stochastic"``, '
-          'else ``vpls``'),
     Param("rr_depth", int, 5, "with ``indirect=\"paths\"``: the depth from which Russian "
           "roulette ends paths (as ``path``'s)", minimum=1),
     VPL_PARAMS, RENDER_PARAMS,
+    Param("indirect", str,
+          lambda v: "paths" if v["estimator"] == "stochastic" and v["indirect_vpls"] <= 0
+          else "vpls",
+          "``vpls``: indirect light from the indirect VPLs (instant radiosity, "
+          "``indirect_vpls``, clamped); ``paths`` (stochastic): path-traced indirect light, "
+          "every path vertex lit by one light per tree drawn from its root and by its BSDF "
+          "direction (MIS), Russian roulette as ``path``, up to ``max_depth`` (-1: until "
+          "Russian roulette ends them): unbiased, it converges to ``path``'s image",
+          choices=("vpls", "paths"), default_text='``paths`` with ``estimator="stochastic"`` '
+          '(unless ``indirect_vpls`` > 0 is given), else ``vpls``'),
     Param("time_rays", bool, False, "profiling: time the shadow rays alone (statistic "
           "``time_rays_s``, the ray-tracing share of the render); it splits the evaluation "
           "kernels, so the render is a little slower"),

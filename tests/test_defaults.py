@@ -1,0 +1,73 @@
+"""Defaults that render what ``path`` renders: ``max_depth`` and ``hide_emitters`` with
+``path``'s meaning in both integrators, indirect light on by default (indirect VPLs chosen
+from the image size, or path tracing with the stochastic estimator)."""
+import os
+
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from conftest import SCENES
+from lightcuts_mi.metrics import compare
+from lightcuts_mi.reference import emitter_pixels, render_reference
+from lightcuts_mi.scene_io import load_scene
+from lightcuts_mi.vpls import VPLOptions
+
+RES = (32, 24)
+
+
+@pytest.mark.parametrize("name", ["room.xml", "cbox_area.xml", "lights_sphere.xml"])
+@pytest.mark.parametrize("depth", [3, 5])
+def test_default_image_mean_is_paths(name, depth, tmp_path):
+    """The default ``lightcuts`` (bounded, indirect VPLs chosen for the image) and the
+    stochastic estimator (path-traced indirect light) with only ``max_depth`` given: the
+    image mean within 2% of ``path``'s of the same ``max_depth`` (measured at 48x36: -0.1%
+    to -1.7% bounded, the indirect clamp's bias; -0.5% to +0.2% stochastic)."""
+    path = os.path.join(SCENES, name)
+    scene = load_scene(path, res=RES)
+    ref, _ = render_reference(path, max_depth=depth, spp=2048, res=RES, spp_per_pass=2048,
+                              cache_dir=str(tmp_path), hide_emitters=True)
+    keep = ~emitter_pixels(scene)
+    for params, spp in (({}, 4), ({"estimator": "stochastic"}, 16)):
+        integ = mi.load_dict({"type": "lightcuts", "max_depth": depth, "hide_emitters": True,
+                              **params})
+        out = compare(np.array(integ.render(scene, seed=1, spp=spp)), ref, mask=keep,
+                      with_flip=False)
+        assert abs(out["mean_bias"]) < 0.02, (name, depth, params, out["mean_bias"])
+        s = integ.stats
+        assert s["max_depth"] == depth and s["indirect_vpls_auto"]
+        if params:
+            assert s["indirect"] == "paths" and s["indirect_vpls"] == 0
+        else:
+            assert s["indirect_vpls"] == VPLOptions.auto_indirect_vpls(RES[0] * RES[1])
+            assert s["indirect_depth"] == depth - 2
+
+
+@pytest.mark.parametrize("params", [{}, {"estimator": "stochastic"}])
+def test_max_depth_2_is_the_direct_only_render(params):
+    """``max_depth=2`` gives the image of ``indirect_vpls=0`` (direct light only), bit for
+    bit; the default (-1) gives more light."""
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
+    direct = dict(params, indirect="vpls") if params else {}
+    imgs = {}
+    for label, p in (("depth2", dict(params, max_depth=2)),
+                     ("direct", dict(direct, indirect_vpls=0)), ("default", dict(params))):
+        integ = mi.load_dict({"type": "lightcuts", "area_vpls": 64, **p})
+        imgs[label] = np.array(integ.render(scene, seed=2, spp=2))
+    assert np.array_equal(imgs["depth2"], imgs["direct"])
+    assert imgs["default"].mean() > 1.1 * imgs["direct"].mean()
+
+
+@pytest.mark.parametrize("integrator", ["lightcuts", "vpl"])
+@pytest.mark.parametrize("value", [0, -2])
+def test_bad_max_depth_is_one_clear_error(integrator, value):
+    with pytest.raises(Exception) as e:
+        mi.load_dict({"type": integrator, "max_depth": value})
+    msg = str(e.value)
+    assert "max_depth" in msg and "-1" in msg and str(value) in msg
+
+
+def test_explicit_indirect_vpls_with_direct_only_depth_is_an_error():
+    with pytest.raises(Exception) as e:
+        mi.load_dict({"type": "vpl", "indirect_vpls": 1024, "max_depth": 2})
+    assert "indirect_depth" in str(e.value) and "max_depth" in str(e.value)
