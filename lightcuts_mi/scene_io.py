@@ -372,3 +372,22 @@ def scene_bbox_diag(scene) -> float:
         return 0.0
     d = bbox.max - bbox.min
     return float((float(d[0]) ** 2 + float(d[1]) ** 2 + float(d[2]) ** 2) ** 0.5)
+
+
+def load_film(path: str, *, res: tuple[int, int] | None = None,
+              params: dict | None = None) -> "mi.Film":
+    """The film of the scene's first sensor alone (``res`` and ``params`` as for
+    :func:`load_scene`), without loading its shapes: what a client that only develops the
+    sums of others' renders needs (:mod:`lightcuts_mi.farm`)."""
+    _validate_args(res, None, None, params)
+    path = _check_path(path)
+    _require_variant()
+    with _PrependedResolverPath(os.path.dirname(path)):
+        cfg, state = _parse_resolved(path, params)
+        _apply_overrides(state, path, res, None, None)
+    sensors = [i for i, n in enumerate(state.nodes) if n.type == mi.ObjectType.Sensor]
+    films = _children(state, sensors[0], mi.ObjectType.Film) if sensors else []
+    try:
+        return mi.load_dict(_node_to_dict(state, films[0]) if films else {"type": "hdrfilm"})
+    except RuntimeError as e:
+        raise SceneError(f"cannot load the film of scene {path}: {mitsuba_error_line(e)}") from None

@@ -78,6 +78,9 @@ class CameraPass:
     #: per pixel, the filter weights of the samples whose camera ray hit the scene (or saw
     #: an environment emitter that is not hidden): the film's alpha, as Mitsuba's ``path``
     alpha: "mi.Float64" = None
+    #: pixels each side of a tile that its samples' splats reach (``emitted``, ``weights``
+    #: and ``alpha`` cover ``(width + 2 border) x (height + 2 border)``; 0 for a whole frame)
+    border: int = 0
 
     def of_sample(self, s: int) -> "CameraPass":
         """The points of sample ``s`` of every pixel (one pass of a progressive render;
@@ -88,7 +91,7 @@ class CameraPass:
                 else dr.arange(mi.UInt32, p.count)
             if dr.width(idx):
                 pts.append(p.take(idx))
-        return CameraPass(pts, None, self.width, self.height, 1)
+        return CameraPass(pts, None, self.width, self.height, 1, border=self.border)
 
 
 class Splat:
@@ -100,31 +103,42 @@ class Splat:
     order in which the threads add (the same seed gives the same image). A box filter of
     radius 0.5 is the pixel's own samples' mean."""
 
-    def __init__(self, film: "mi.Film", width: int, height: int):
+    def __init__(self, film: "mi.Film", width: int, height: int, border: int = 0):
         self.rfilter = film.rfilter()
         self.radius = float(self.rfilter.radius())
         self.taps = int(np.floor(2 * self.radius)) + 1
         self.width, self.height = width, height
+        #: the target also has ``border`` pixels each side (a tile's splats past its edges)
+        self.border = int(border)
+
+    @staticmethod
+    def reach(film: "mi.Film") -> int:
+        """Pixels past a window's edge that splats of samples inside it reach (the border
+        of a tile: its pixel centres within the filter's radius of the window)."""
+        return int(np.floor(float(film.rfilter().radius()) + 0.5))
 
     def footprint(self, pos: "mi.Point2f"):
         """The (pixel index, weight, valid) of each of the ``taps**2`` pixels a sample at
         ``pos`` may reach."""
-        r = self.radius
+        r, b = self.radius, self.border
         lo = mi.Vector2i(dr.ceil(pos - 0.5 - r))
         for ty in range(self.taps):
             for tx in range(self.taps):
                 ix, iy = lo.x + tx, lo.y + ty
                 dx = mi.Float(ix) + 0.5 - pos.x
                 dy = mi.Float(iy) + 0.5 - pos.y
-                ok = (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height) & \
-                    (dr.abs(dx) <= r) & (dr.abs(dy) <= r)
+                if b:   # (the target's pixels, border included)
+                    ix, iy = ix + b, iy + b
+                ok = (ix >= 0) & (ix < self.width + 2 * b) & (iy >= 0) & \
+                    (iy < self.height + 2 * b) & (dr.abs(dx) <= r) & (dr.abs(dy) <= r)
                 w = self.rfilter.eval(dx, ok) * self.rfilter.eval(dy, ok)
-                yield mi.UInt32(dr.select(ok, iy * self.width + ix, 0)), w, ok & (w != 0)
+                yield mi.UInt32(dr.select(ok, iy * (self.width + 2 * b) + ix, 0)), w, \
+                    ok & (w != 0)
 
     def add(self, target: "mi.Float64", channels: int, values: list, pos: "mi.Point2f",
             active=True) -> None:
         """Splat ``values`` (one Float per channel) of the samples at ``pos`` into the flat
-        image ``target`` (``width * height * channels``)."""
+        image ``target`` (``(width + 2 border) * (height + 2 border) * channels``)."""
         for pixel, w, ok in self.footprint(pos):
             ok = ok & active
             for c, v in enumerate(values):
@@ -132,34 +146,41 @@ class Splat:
 
 
 def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
-                max_delta_depth: int, emitters: bool = True) -> CameraPass:
+                max_delta_depth: int, emitters: bool = True, tile=None) -> CameraPass:
     """Trace primary rays (and delta chains) and collect the shading points.
     ``emitters=False``: leave the seen emitters' radiance out (``hide_emitters``; their
-    lookup costs about a second per call with thousands of emitters)."""
+    lookup costs about a second per call with thousands of emitters). ``tile``: ``(x, y,
+    width, height)``, a window of the film's crop window to trace alone (pixel indices
+    and positions are the tile's; the sums have a border of :meth:`Splat.reach`)."""
     film = sensor.film()
     size = film.crop_size()
-    w, h = int(size[0]), int(size[1])
+    w, h = (int(size[0]), int(size[1])) if tile is None else (int(tile[2]), int(tile[3]))
+    border = 0 if tile is None else Splat.reach(film)
     n = w * h * spp
     sampler = sensor.sampler().clone()
     sampler.seed(seed, n)
     idx = dr.arange(mi.UInt32, n)
     pixel = idx // spp
-    splat = Splat(film, w, h)
+    splat = Splat(film, w, h, border)
     # a sample's position may lie in the filter's reach of neighbouring pixels: Mitsuba's
     # films draw samples over the pixel only (sample_border off), and so does this pass
     pos = mi.Point2f(mi.Float(pixel % w), mi.Float(pixel // w)) + sampler.next_2d()
     # the sensor maps [0, 1]^2 to the crop window (as in Mitsuba's SamplingIntegrator)
-    pos_adj = mi.Vector2f(pos) * dr.rcp(mi.ScalarVector2f(size))
+    pos_crop = mi.Vector2f(pos)
+    if tile is not None:   # (opaque: one kernel for every tile of a size)
+        pos_crop += mi.Vector2f(dr.opaque(mi.Float, tile[0]), dr.opaque(mi.Float, tile[1]))
+    pos_adj = pos_crop * dr.rcp(mi.ScalarVector2f(size))
     time = sensor.shutter_open()
     if sensor.shutter_open_time() > 0:
         time += sampler.next_1d() * sensor.shutter_open_time()
     ray, ray_w = sensor.sample_ray(time, sampler.next_1d(), pos_adj, sampler.next_2d())
     throughput = mi.Color3f(ray_w)
     active = mi.Bool(True)
-    emitted = dr.zeros(mi.Float64, w * h * 3)   # (double: see integrators/base.py)
-    weights = dr.zeros(mi.Float64, w * h)
+    n_px = (w + 2 * border) * (h + 2 * border)
+    emitted = dr.zeros(mi.Float64, n_px * 3)   # (double: see integrators/base.py)
+    weights = dr.zeros(mi.Float64, n_px)
     splat.add(weights, 1, [mi.Float(1.0)], pos)
-    alpha = dr.zeros(mi.Float64, w * h)
+    alpha = dr.zeros(mi.Float64, n_px)
     ctx_delta = mi.BSDFContext()
     ctx_delta.type_mask = mi.BSDFFlags.Delta
     points = []
@@ -197,7 +218,7 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         ray = si.spawn_ray(si.to_world(bs.wo))
         dr.eval(ray, throughput, active, emitted)
     dr.eval(emitted, weights, alpha)
-    return CameraPass(points, emitted, w, h, spp, weights, alpha)
+    return CameraPass(points, emitted, w, h, spp, weights, alpha, border)
 
 
 def accumulate(target: "mi.Float64", pts: ShadingPoints, radiance: "mi.Color3f",

@@ -12,6 +12,7 @@ weights (and the AOV channels of :meth:`aov_names`) and ``film.develop()`` gives
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import drjit as dr
 import mitsuba as mi
@@ -36,6 +37,20 @@ def _now() -> float:
     """Wall-clock time after the queued kernels finished (they run asynchronously)."""
     dr.sync_thread()
     return time.perf_counter()
+
+
+@dataclass
+class FilmSums:
+    """A render's (or a part's) filtered float64 sums before the film develops them: RGB
+    (flat, 3 per pixel), the filter weights and the alpha per pixel, over ``width x
+    height`` pixels plus ``border`` pixels each side (a tile's splats past its edges)."""
+
+    image: "mi.Float64"
+    weights: "mi.Float64"
+    alpha: "mi.Float64"
+    width: int
+    height: int
+    border: int = 0
 
 
 class ManyLightIntegrator(mi.SamplingIntegrator):
@@ -99,20 +114,46 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
     def _prepare_lights(self, scene: "mi.Scene", vpls: VPLSet) -> None:
         """Hook for per-VPL-set preprocessing (light trees)."""
 
+    def prime_lights(self, scene: "mi.Scene") -> None:
+        """Make pass 0's lights (and so :attr:`pass_independent`) known, as the first pass
+        of a whole render does: a part of a render that starts later (a farm's task) then
+        shades with the same lights and trees as the whole render."""
+        if self._vpl_cache is None or self._vpl_cache[0][0] != id(scene):
+            self._pass = 0
+            self.vpls(scene, 0)
+
     # ---------------------------------------------------------------- render
     def render(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
                develop: bool = True, evaluate: bool = True) -> "mi.TensorXf":
-        """Render in passes of one sample per pixel, each with its own VPLs and light trees
-        with ``fresh_vpls``. The camera rays of up to ``CAMERA_SAMPLES`` samples are traced
-        in one camera pass (its cost is partly per call: Mitsuba's emitter lookup with
+        """Render in passes of one sample per pixel (:meth:`render_part` of every pass) and
+        develop the film."""
+        if isinstance(sensor, int):
+            sensor = scene.sensors()[sensor]
+        sums = self.render_part(scene, sensor, seed, spp)
+        return self._develop(sensor.film(), sums.image, sums.weights, sums.alpha, sums.width,
+                             sums.height, develop)
+
+    def render_part(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
+                    passes: tuple[int, int] | None = None, tile=None) -> "FilmSums":
+        """The float64 sums of passes ``passes = (p0, p1)`` (default: all ``spp``) over
+        ``tile = (x, y, width, height)`` of the film's crop window (default: all of it),
+        not developed: the sums of parts add up to a render's (:mod:`lightcuts_mi.farm`).
+        Each pass has one sample per pixel, with its own VPLs and light trees with
+        ``fresh_vpls``. The camera rays of up to ``CAMERA_SAMPLES`` samples are traced in
+        one camera pass (its cost is partly per call: Mitsuba's emitter lookup with
         thousands of emitters) and split into the passes: the memory is bounded at any
-        spp. When the lights are :attr:`pass_independent` the samples of a camera pass are
-        shaded together (the kernels that call the scene's emitters and BSDFs, whose
-        tracing is paid per call, then run once for all of them)."""
+        spp. The camera passes start at ``p0`` (every ``CAMERA_SAMPLES`` / pixels passes
+        after it), each seeded by its first pass: parts split at those boundaries sum to
+        the whole render's sums. When the lights are :attr:`pass_independent` the samples
+        of a camera pass are shaded together (the kernels that call the scene's emitters
+        and BSDFs, whose tracing is paid per call, then run once for all of them)."""
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         if spp == 0:
             spp = sensor.sampler().sample_count()
+        p0, p1 = (0, int(spp)) if passes is None else (int(passes[0]), int(passes[1]))
+        if not 0 <= p0 < p1:
+            raise ValueError(f"passes must be (p0, p1) with 0 <= p0 < p1, got {passes!r}")
         t0 = _now()
         c0 = time.process_time()
         self.stats = {}
@@ -121,40 +162,45 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         times = dict.fromkeys(("time_vpls_s", "time_prepare_s", "time_camera_s",
                                "time_shading_s"), 0.0)
         n_points = 0
-        size = sensor.film().crop_size()
+        size = sensor.film().crop_size() if tile is None else tile[2:]
         group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
         with dr.suspend_grad():
-            for p in range(int(spp)):
+            if p0 > 0:
+                self.prime_lights(scene)
+            for p in range(p0, p1):
                 self._pass = p
-                report("VPLs and light trees", p, spp)
+                report("VPLs and light trees", p - p0, p1 - p0)
                 vpls = self.vpls(scene, p)
                 times["time_vpls_s"] += self._time_gen
                 times["time_prepare_s"] += self._time_prep
-                if p % group == 0:
-                    report("camera pass", p, spp)
+                if (p - p0) % group == 0:
+                    report("camera pass", p - p0, p1 - p0)
                     tc = _now()
                     # the first group keeps the render's seed (a 1-spp render's image)
                     gseed = int(seed) if p == 0 else \
                         (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) & 0x7FFFFFFF
-                    group_cam = camera_pass(scene, sensor, gseed, min(group, int(spp) - p),
-                                            self.max_delta_depth, not self.hide_emitters)
+                    group_cam = camera_pass(scene, sensor, gseed, min(group, p1 - p),
+                                            self.max_delta_depth, not self.hide_emitters, tile)
                     times["time_camera_s"] += _now() - tc
-                    if p == 0:
+                    if p == p0:
                         # float64 sums: atomics add a pixel's samples in a different order
                         # from run to run, and float32 sums would differ in their last bits
-                        image = dr.zeros(mi.Float64, group_cam.width * group_cam.height * 3)
-                        weights = dr.zeros(mi.Float64, group_cam.width * group_cam.height)
-                        alpha = dr.zeros(mi.Float64, group_cam.width * group_cam.height)
-                        splat = Splat(sensor.film(), group_cam.width, group_cam.height)
-                        self.begin_render(group_cam.width, group_cam.height, int(spp))
+                        b = group_cam.border
+                        n_px = (group_cam.width + 2 * b) * (group_cam.height + 2 * b)
+                        image = dr.zeros(mi.Float64, n_px * 3)
+                        weights = dr.zeros(mi.Float64, n_px)
+                        alpha = dr.zeros(mi.Float64, n_px)
+                        splat = Splat(sensor.film(), group_cam.width, group_cam.height, b)
+                        self.begin_render(group_cam.width, group_cam.height, p1 - p0)
                     weights += group_cam.weights
                     alpha += group_cam.alpha
                     if not self.hide_emitters:
                         image += group_cam.emitted
-                if self.pass_independent and p % group:
+                if self.pass_independent and (p - p0) % group:
                     continue                 # (shaded with the first pass of its group)
-                self._group_start = p - p % group
-                cam = group_cam if self.pass_independent else group_cam.of_sample(p % group)
+                self._group_start = p - (p - p0) % group
+                cam = group_cam if self.pass_independent else \
+                    group_cam.of_sample((p - p0) % group)
                 ts = _now()
                 self.begin_shading(scene, vpls, cam)
                 n_all = sum(q.count for q in cam.points)
@@ -170,7 +216,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         done += batch.count
                         # shading points, of an estimated total (the passes left have as
                         # many points per pass as this camera pass: exact at the end)
-                        left = n_points + (int(spp) - p) * n_all // cam.spp
+                        left = n_points + (p1 - p) * n_all // cam.spp
                         report("shading", n_points + done, max(left, n_points + done))
                 self.end_pass()
                 n_points += done
@@ -178,7 +224,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             dr.eval(image, weights, alpha)
         self.stats.update({
             "integrator": self.PLUGIN_NAME,
-            "width": cam.width, "height": cam.height, "spp": int(spp),
+            "width": cam.width, "height": cam.height, "spp": p1 - p0,
             "vpls_total": vpls.total,
             "vpls_by_kind": vpls.by_kind(),
             "vpls_by_source": dict(vpls.counts),
@@ -191,8 +237,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "time_cpu_s": time.process_time() - c0,
         })
         self.end_shading()
-        return self._develop(sensor.film(), image, weights, alpha, cam.width, cam.height,
-                             develop)
+        return FilmSums(image, weights, alpha, cam.width, cam.height, cam.border)
 
     def _develop(self, film: "mi.Film", image, weights, alpha, width: int, height: int,
                  develop: bool) -> "mi.TensorXf":
