@@ -98,7 +98,9 @@ class Task:
     def describe(self) -> str:
         where = "" if self.tile is None else \
             f", tile {self.tile[2]}x{self.tile[3]} at ({self.tile[0]}, {self.tile[1]})"
-        return f"task {self.index} (passes {self.passes[0]}-{self.passes[1] - 1}{where})"
+        p0, p1 = self.passes
+        which = f"pass {p0}" if p1 == p0 + 1 else f"passes {p0}-{p1 - 1}"
+        return f"task {self.index} ({which}{where})"
 
 
 def tile_seed(seed: int, t: int) -> int:
@@ -326,8 +328,8 @@ class Farm:
         stats = {"tasks": len(tasks), "workers": len({row["pid"] for row in rows}),
                  "passes_per_task": tasks[0].passes[1] - tasks[0].passes[0],
                  "tiles": list(tiles), "spp": int(spp), "time_wall_s": wall,
-                 "setup_s_median": float(np.median(setup)) if setup else 0.0,
-                 "task_s_median": float(np.median(work)),
+                 "setup_median_s": float(np.median(setup)) if setup else 0.0,
+                 "task_median_s": float(np.median(work)),
                  # a worker's first task pays its set-up: its share of that task
                  "setup_share_of_task": (float(np.median(setup)) /
                                          (float(np.median(setup)) + float(np.median(work))))

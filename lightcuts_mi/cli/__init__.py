@@ -9,6 +9,9 @@ Subcommands::
     lightcuts-mi reference SCENE.xml -o REF.exr [--indirect-depth 0] [--spp 256] [--res WxH]
                         [-D name=value ...] [--hide-emitters] [--variant ...] [--stats-json S.json]
     lightcuts-mi compare TEST.exr REF.exr [--heatmap ERR.png | --no-heatmap] [--stats-json M.json]
+    lightcuts-mi render SCENE.xml -o OUT.exr --spp N --workers K | --scheduler ADDRESS
+                        [--passes-per-task 8] [--tiles 1x1]     (lightcuts_mi.farm)
+    lightcuts-mi farm-worker ADDRESS [--nworkers N]   (Dask workers for --scheduler)
     lightcuts-mi bench [--sweep resolution|lights|both] [--scene S] [--res WxH ...]
                        [--modes ...] [--repeats N] [--ref-spp N] [--quick] [-o ROWS.csv|.json]
 
@@ -38,6 +41,7 @@ from .bench import cmd_bench
 from .common import (EXIT_INTERNAL, PROG, CLIError, _fail, build_parser, error_line,  # noqa: F401
                      format_stats, integrator_parameters)
 from .compare import cmd_compare
+from .farm import cmd_farm_worker
 from .reference import cmd_reference
 from .render import cmd_render
 
@@ -49,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return {"render": cmd_render, "reference": cmd_reference,
-                "compare": cmd_compare, "bench": cmd_bench}[args.command](args)
+                "compare": cmd_compare, "bench": cmd_bench,
+                "farm-worker": cmd_farm_worker}[args.command](args)
     except KeyboardInterrupt:
         return _fail("interrupted")
     except CLIError as e:

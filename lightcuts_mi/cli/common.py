@@ -35,7 +35,8 @@ examples:
       --error-threshold 0.01 --heatmaps
   lightcuts-mi render scenes/bulbs.xml -o out/bulbs.exr --estimator stochastic --spp 16 \\
       --coherence spatial          # unbiased: more samples per pixel converge
-  lightcuts-mi render scenes/cbox_area.xml -o out/cbox_bf.exr --integrator vpl --res 128x128"""
+  lightcuts-mi render scenes/cbox_area.xml -o out/cbox_bf.exr --integrator vpl --res 128x128
+  lightcuts-mi render scenes/room.xml -o out/room.exr --spp 64 --workers 2   # a local cluster"""
 
 EPILOG_REFERENCE = """Renders with Mitsuba's own 'path' integrator in passes of --spp-per-pass samples and
 caches the result (keyed by the scene's XML, --res, --spp, -D, --seed, the variant), so a
@@ -141,7 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description=(
         "Render Mitsuba 3 scenes lit by many lights with Lightcuts (lightcuts_mi)."),
         epilog=EPILOG_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="command", required=True, metavar="{render,reference,compare,bench}")
+    sub = p.add_subparsers(dest="command", required=True,
+                          metavar="{render,reference,compare,bench,farm-worker}")
 
     def variant_option(sp):
         sp.add_argument("--variant", default=DEFAULT_VARIANT,
@@ -183,6 +185,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "with --spp; coherence none, spatial or sharing)")
     r.add_argument("--heatmaps", action="store_true",
                    help="also write heat-map PNGs of cut size and shadow rays per pixel (lightcuts)")
+    from .farm import add_render_options, add_worker_parser
+
+    add_render_options(r)
+    add_worker_parser(sub)
 
     f = sub.add_parser("reference", help="path-traced reference with Mitsuba's path integrator",
                        description="Render a converged reference with Mitsuba's 'path' "

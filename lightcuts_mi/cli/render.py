@@ -14,7 +14,6 @@ def cmd_render(args) -> int:
     mi = _setup_variant(args.variant)
     import numpy as np
 
-    from ..imageio import write_exr, write_png_preview
     from ..scene_io import integrator_params, load_scene
 
     # every output is checked before the (possibly long) render
@@ -49,6 +48,12 @@ def cmd_render(args) -> int:
     base = {k: v for k, v in own.items() if k != "type"} if name == own_name else {}
     params = {**base, **integ}
     _make_integrator(mi, name, params, declared)  # validates the parameters with a clear message
+    if args.workers is not None or args.scheduler is not None:
+        from .farm import render_on_farm
+
+        img, farm_stats = render_on_farm(args, scene_path, scene_params, {"type": name, **params})
+        return _write_outputs(args, name, out, png, np.asarray(img)[..., :3], farm_stats,
+                              stats_path)
     scene = load_scene(scene_path, res=args.res, spp=args.spp, params=scene_params,
                        integrator={"type": name, **params})
     integrator = scene.integrator()
@@ -59,22 +64,29 @@ def cmd_render(args) -> int:
     img = integrator.render(scene, scene.sensors()[0], seed=args.seed, spp=args.spp or 0)
     arr = np.array(img, dtype=np.float32)[..., :3]   # (AOV channels: the heat maps below)
 
-    # the render succeeded: now (and only now) write, each file atomically
+    stats = dict(getattr(integrator, "stats", {}) or {})
+    images = {}
+    if heatmaps:
+        for key, path in heatmaps.items():
+            images[path] = (integrator.aov_images[key], key.replace("_", " "))
+            stats[f"heatmap_{key}"] = path
+    return _write_outputs(args, name, out, png, arr, stats, stats_path, images)
+
+
+def _write_outputs(args, name: str, out: str, png: str, arr, stats: dict, stats_path,
+                   heatmaps: dict | None = None) -> int:
+    """The render succeeded: now (and only now) write, each file atomically; print."""
+    from ..imageio import write_exr, write_heatmap_png, write_png_preview
+
     _make_folder(out, "output")
     write_exr(out, arr)
     write_png_preview(png, arr)
-    stats = dict(getattr(integrator, "stats", {}) or {})
-    stats["output"] = out
-    stats["preview"] = png
-    if heatmaps:
-        from ..imageio import write_heatmap_png
-
-        for key, path in heatmaps.items():
-            write_heatmap_png(path, integrator.aov_images[key], key.replace("_", " "))
-            stats[f"heatmap_{key}"] = path
+    stats = {**stats, "output": out, "preview": png}
+    for path, (values, label) in (heatmaps or {}).items():
+        write_heatmap_png(path, values, label)
     if stats_path:
         _make_folder(stats_path, "--stats-json")
         _write_json(stats_path, stats)
     print(f"{PROG}: rendered {args.scene} with '{name}' -> {out} (+ {os.path.basename(png)})")
-    print(format_stats(stats))
+    print(format_stats({k: v for k, v in stats.items() if k != "task_times"}))
     return 0
