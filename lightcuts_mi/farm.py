@@ -168,7 +168,7 @@ def _worker_name() -> str:
 
         return get_worker().address
     except (ImportError, ValueError):
-        return "this process"
+        return ""                 # (not on a worker: this process)
 
 
 def _load(spec: SceneSpec):
@@ -313,8 +313,9 @@ class Farm:
         report(0, len(tasks))
         for done, r in enumerate(self._results(spec, int(spp), tasks, retries), 1):
             if r.error is not None:
-                raise FarmError(f"{tasks[r.index].describe()} failed on worker {r.worker} "
-                                f"(pid {r.pid}): {r.error}")
+                where = f"on worker {r.worker}" if r.worker else "in this process"
+                raise FarmError(f"{tasks[r.index].describe()} failed {where} (pid {r.pid}): "
+                                f"{r.error}")
             frame.add(tasks[r.index], r)
             rows.append({"index": r.index, "passes": list(tasks[r.index].passes),
                          "tile": tasks[r.index].tile, "worker": r.worker, "pid": r.pid,
