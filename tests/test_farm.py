@@ -134,6 +134,9 @@ def test_bad_scene_on_the_workers_is_one_line(cluster, tmp_path):
     p = cli("render", bad, "-o", out, "--res", "16x16", "--spp", "2", "--workers", "0",
             "--passes-per-task", "1")
     assert_usage_error(p, "task 0 (pass 0) failed in this process", "missing_table.ply")
+    p = cli("render", bad, "-o", out, "--res", "16x16", "--spp", "2", "--workers", "2",
+            "--passes-per-task", "1", timeout=180)
+    assert_usage_error(p, "(pass ", "failed on worker tcp://", "missing_table.ply")
     assert not out.exists() and not out.with_suffix(".png").exists()
 
 

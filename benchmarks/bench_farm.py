@@ -1,0 +1,216 @@
+"""A frame on a local Dask cluster against one process: throughput, set-up share, scaling.
+
+    flock /tmp/bench.lock python benchmarks/bench_farm.py [--scene scenes/room.xml] \
+        [--res 320x240] [--spp 64] [--passes-per-task 8] [--workers 1 2] [--repeats 3] \
+        [-o notebooks/results/farm_room_320x240.json]
+
+Every configuration renders the same frame (the Room's VPLs, ``lightcuts_mi.bench``'s
+``SCENE_VPLS``; seed 0) with one Dr.Jit thread per process:
+
+* ``one process``: a child process loads the scene and renders all passes with
+  ``integrator.render`` (timed: load + render, the work a worker's set-up and tasks do);
+* ``K workers``: a local cluster of K single-thread workers is started (not timed), then
+  :meth:`lightcuts_mi.farm.Farm.render` is timed from submit to the developed image: each
+  worker's set-up (scene load, pass 0's lights) on its first task, the tasks, the transfers
+  of their sums, the client's sums and develop.
+
+One untimed round first (a short render in each configuration: Dr.Jit's kernels reach the
+disk cache); then ``--repeats`` rounds, the configurations alternating. Throughput is
+passes per second; ``speedup`` is one process's time over the farm's (medians). The set-up
+share is a worker's set-up over its first task (set-up + task), and the projection of N
+single-thread machines is ``T(N) = setup + ceil(tasks / N) * task + client``, from the
+measured median set-up, task and client times (``client``: the farm's time less the
+busiest worker's set-up and tasks). Results as JSON (``-o``) and a table on stdout.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+_ONE_PROCESS = r"""
+import json, sys, time
+import lightcuts_mi, drjit as dr, mitsuba as mi
+mi.set_variant(sys.argv[1]); dr.set_thread_count(1)
+from lightcuts_mi.scene_io import load_scene
+scene_path, res, spp, integ = sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4]), json.loads(sys.argv[5])
+t0 = time.perf_counter()
+scene = load_scene(scene_path, res=tuple(res), integrator=integ)
+t1 = time.perf_counter()
+scene.integrator().render(scene, seed=0, spp=spp)
+dr.sync_thread()
+t2 = time.perf_counter()
+print(json.dumps({"file": lightcuts_mi.__file__, "load_s": t1 - t0, "render_s": t2 - t1,
+                  "time_s": t2 - t0, "stats": {k: v for k, v in scene.integrator().stats.items()
+                                                if k.startswith("time_")}}))
+"""
+
+
+def one_process(variant, scene, res, spp, integ) -> dict:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run([sys.executable, "-c", _ONE_PROCESS, variant, scene, json.dumps(res),
+                        str(spp), json.dumps(integ)], capture_output=True, text=True, env=env)
+    if r.returncode:
+        raise RuntimeError(f"one-process render failed: {r.stderr.strip()[-2000:]}")
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["file"].startswith(ROOT), out["file"]
+    return out
+
+
+def farm_render(farm, scene, res, spp, integ, ppt) -> tuple:
+    t0 = time.perf_counter()
+    res_ = farm.render(scene, spp, seed=0, res=res, integrator=integ, passes_per_task=ppt)
+    wall = time.perf_counter() - t0
+    busy = {}
+    for row in res_.tasks:
+        busy[row["pid"]] = busy.get(row["pid"], 0.0) + row["setup_s"] + row["time_s"]
+    return res_, {"time_s": wall, "client_s": wall - max(busy.values()),
+                  "setup_s": [row["setup_s"] for row in res_.tasks if row["setup_s"] > 0],
+                  "task_s": [row["time_s"] for row in res_.tasks],
+                  "task_cpu_s": [row.get("time_cpu_s", 0.0) for row in res_.tasks],
+                  "workers_used": len(busy), **{k: res_.stats[k] for k in
+                                                ("tasks", "setup_share_of_task",
+                                                 "setup_share_of_work")}}
+
+
+def project(setup: float, task: float, client: float, tasks: int, n: int) -> float:
+    """Seconds of a frame of ``tasks`` tasks on ``n`` single-thread machines."""
+    return setup + math.ceil(tasks / n) * task + client
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scene", default=os.path.join(ROOT, "scenes", "room.xml"))
+    ap.add_argument("--res", default="320x240")
+    ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--passes-per-task", type=int, default=None)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--project", type=int, nargs="+", default=[1, 2, 4, 8, 16, 32])
+    ap.add_argument("-o", "--output", default=None)
+    args = ap.parse_args(argv)
+
+    import logging
+
+    import lightcuts_mi  # noqa: F401
+    import mitsuba as mi
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+
+    mi.set_variant(args.variant)
+    import lightcuts_scenes
+    import numpy as np
+
+    from lightcuts_mi.bench import SCENE_VPLS
+    from lightcuts_mi.farm import DEFAULT_PASSES_PER_TASK, Farm
+
+    lightcuts_scenes.ensure_for(args.scene)
+    res = [int(v) for v in args.res.lower().split("x")]
+    stem = os.path.splitext(os.path.basename(args.scene))[0]
+    integ = {"type": "lightcuts", **SCENE_VPLS.get(stem, {})}
+    ppt = args.passes_per_task or DEFAULT_PASSES_PER_TASK
+    out = {"scene": os.path.relpath(args.scene, ROOT), "res": res, "spp": args.spp,
+           "passes_per_task": ppt, "integrator": integ, "threads_per_process": 1,
+           "cpu_count": os.cpu_count(), "repeats": args.repeats, "rounds": []}
+
+    def save():
+        if args.output:
+            from lightcuts_mi.imageio import atomic_write
+
+            text = json.dumps(out, indent=2, default=str)
+            atomic_write(args.output, lambda tmp: open(tmp, "w").write(text + "\n"))
+
+    farms = {k: Farm(k) for k in args.workers}
+    try:
+        # untimed: every configuration's kernels into Dr.Jit's disk cache
+        one_process(args.variant, args.scene, res, min(2, args.spp), integ)
+        for k, farm in farms.items():
+            farm_render(farm, args.scene, res, min(2 * k, args.spp), integ, 1)
+        images = {}
+        for r in range(args.repeats):
+            load = os.getloadavg()[0]
+            row = {"one_process": one_process(args.variant, args.scene, res, args.spp, integ)}
+            row["one_process"]["load_avg_before"] = load
+            print(f"round {r}: one process {row['one_process']['time_s']:.1f} s", flush=True)
+            for k in (args.workers if r % 2 == 0 else args.workers[::-1]):
+                # a fresh cluster per round: each worker pays its set-up again
+                farms[k].close()
+                farms[k] = Farm(k)
+                load = os.getloadavg()[0]
+                img, row[f"workers_{k}"] = farm_render(farms[k], args.scene, res, args.spp,
+                                                       integ, ppt)
+                row[f"workers_{k}"]["load_avg_before"] = load
+                images.setdefault(k, img.image)
+                print(f"round {r}: {k} worker(s) {row[f'workers_{k}']['time_s']:.1f} s",
+                      flush=True)
+            out["rounds"].append(row)
+            save()
+    finally:
+        for farm in farms.values():
+            farm.close()
+
+    med = statistics.median
+    base = med(row["one_process"]["time_s"] for row in out["rounds"])
+    base_cpu = med(row["one_process"]["stats"]["time_cpu_s"] for row in out["rounds"])
+    summary = {"one_process": {"time_s": base, "passes_per_s": args.spp / base,
+                               "cpu_s": base_cpu}}
+    for k in args.workers:
+        rows = [row[f"workers_{k}"] for row in out["rounds"]]
+        t = med(r["time_s"] for r in rows)
+        setup = med(s for r in rows for s in r["setup_s"])
+        task = med(s for r in rows for s in r["task_s"])
+        client = med(r["client_s"] for r in rows)
+        summary[f"workers_{k}"] = {
+            "time_s": t, "passes_per_s": args.spp / t, "speedup": base / t,
+            "setup_s": setup, "task_s": task, "client_s": client,
+            "setup_share_of_task": setup / (setup + task),
+            "setup_share_of_work": med(r["setup_share_of_work"] for r in rows),
+            # the render's CPU seconds (one process) over the farm's, per worker: steadier
+            # than wall time on a shared machine
+            "task_cpu_s_sum": med(sum(r["task_cpu_s"]) for r in rows),
+            "cpu_overhead": med(sum(r["task_cpu_s"]) for r in rows) / base_cpu - 1}
+    big = summary[f"workers_{max(args.workers)}"]
+    tasks = out["rounds"][0][f"workers_{max(args.workers)}"]["tasks"]
+    summary["projection"] = {
+        "model": "T(N) = setup + ceil(tasks / N) * task + client",
+        "tasks": tasks, "rows": [{"machines": n,
+                                  "time_s": project(big["setup_s"], big["task_s"],
+                                                    big["client_s"], tasks, n),
+                                  "speedup": base / project(big["setup_s"], big["task_s"],
+                                                            big["client_s"], tasks, n)}
+                                 for n in args.project]}
+    if len(images) > 1:
+        first = next(iter(images.values()))
+        summary["identical_images"] = all(np.array_equal(first, v) for v in images.values())
+    out["summary"] = summary
+    save()
+
+    print(f"\n{out['scene']} {args.res}, {args.spp} passes, {ppt} per task, one thread per "
+          f"process, medians of {args.repeats}:")
+    print(f"  {'configuration':<14} {'time':>8} {'passes/s':>9} {'speedup':>8} "
+          f"{'set-up':>7} {'task':>7} {'set-up share':>12}")
+    print(f"  {'one process':<14} {base:7.1f}s {args.spp / base:9.3f} {1:8.2f}")
+    for k in args.workers:
+        s = summary[f"workers_{k}"]
+        print(f"  {f'{k} worker(s)':<14} {s['time_s']:7.1f}s {s['passes_per_s']:9.3f} "
+              f"{s['speedup']:8.2f} {s['setup_s']:6.2f}s {s['task_s']:6.1f}s "
+              f"{s['setup_share_of_task']:11.1%}")
+    print("  projected (" + summary["projection"]["model"] + "): " + ", ".join(
+        f"{r['machines']}: {r['speedup']:.2f}x" for r in summary["projection"]["rows"]))
+    if "identical_images" in summary:
+        print(f"  images of {', '.join(map(str, args.workers))} workers identical: "
+              f"{summary['identical_images']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
