@@ -461,7 +461,7 @@ def _local_cluster(workers: int, timeout: float):
     path = os.pathsep.join([root] + [p for p in os.environ.get("PYTHONPATH", "").split(
         os.pathsep) if p and p != root])
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR,
+                           dashboard_address=":0", silence_logs=logging.ERROR,
                            env={"PYTHONPATH": path}, timeout=timeout)
     return cluster, Client(cluster, timeout=timeout)
 
