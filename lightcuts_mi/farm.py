@@ -55,6 +55,10 @@ class FarmError(RuntimeError):
     """A render on the cluster failed: one line naming what failed, where and why."""
 
 
+class TaskFailed(RuntimeError):
+    """A task raised unexpectedly (retried by Dask): where and why, in one line."""
+
+
 # ----------------------------------------------------------------------------- tasks
 
 @dataclass(frozen=True)
@@ -221,6 +225,12 @@ def run_task(spec: SceneSpec, spp: int, task: Task) -> TaskResult:
 
             res.error = error_line(e)
             return res
+        except Exception as e:  # noqa: BLE001  (raised again, naming the worker: retried)
+            from .cli.common import error_line
+
+            where = f"on worker {res.worker}" if res.worker else "in this process"
+            raise TaskFailed(f"{where} (pid {res.pid}): {type(e).__name__}: "
+                             f"{error_line(e)}") from None
         b = sums.border
         shape = (sums.height + 2 * b, sums.width + 2 * b)
         res.image = np.array(sums.image, dtype=np.float64).reshape(*shape, 3)
@@ -342,7 +352,10 @@ class Farm:
         """The tasks' results as they finish (in this process: in task order)."""
         if self.client is None:
             for task in tasks:
-                yield run_task(spec, spp, task)
+                try:
+                    yield run_task(spec, spp, task)
+                except TaskFailed as e:
+                    raise FarmError(f"{task.describe()} failed {e}") from None
             return
         from distributed import as_completed
 
@@ -412,6 +425,8 @@ def _task_failure(task: Task, e: BaseException) -> str:
     from .cli.common import error_line
 
     name = type(e).__name__
+    if isinstance(e, TaskFailed):
+        return f"{task.describe()} failed {e}"
     if name == "KilledWorker":
         return (f"{task.describe()} failed: the workers running it died ({error_line(e)}); "
                 "check their memory and logs")

@@ -140,6 +140,20 @@ def test_bad_scene_on_the_workers_is_one_line(cluster, tmp_path):
     assert not out.exists() and not out.with_suffix(".png").exists()
 
 
+def test_unexpected_task_error_is_one_line(local, monkeypatch):
+    """An exception that is not bad input (retried on a cluster) names the task, where it
+    ran and the cause."""
+    def boom(self, *args, **kw):
+        raise RuntimeError("out of\nmemory")
+
+    monkeypatch.setattr(ManyLightIntegrator, "render_part", boom)
+    with pytest.raises(FarmError) as e:
+        local.render(SCENE, 2, res=RES, integrator=integ("none"), passes_per_task=1)
+    msg = str(e.value)
+    assert msg.startswith("task 0 (pass 0) failed in this process (pid ") and \
+        "RuntimeError: out of" in msg and "\n" not in msg, msg
+
+
 def test_cli_workers_2_same_exr_as_workers_0(tmp_path):
     args = [SCENE, "--res", "24x16", "--spp", "4", "-D", "area_vpls=64", "-D",
             "indirect_vpls=256", "--estimator", "stochastic", "--passes-per-task", "2"]

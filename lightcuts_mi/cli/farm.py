@@ -17,15 +17,20 @@ path on every machine. Then, on any machine that reaches the scheduler:
   lightcuts-mi render scenes/room.xml -o out/room.exr --spp 256 --scheduler tcp://HOST:8786"""
 
 
-def _workers(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--workers expects an integer (got {text!r})")
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"--workers must be >= 0 (0: the same tasks in this "
-                                         f"process; got {v})")
-    return v
+def _count(name: str, zero: str = ""):
+    """An argparse type: an integer >= 0 (``zero``: what 0 means, in the error)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} expects an integer (got {text!r})")
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0{zero} (got {v})")
+        return v
+    return parse
+
+
+_workers = _count("--workers", " (0: the same tasks in this process)")
 
 
 def _tiles(text: str) -> tuple[int, int]:
@@ -52,7 +57,7 @@ def add_render_options(r) -> None:
                    metavar="N", help="passes (samples per pixel) per task (default 8)")
     g.add_argument("--tiles", type=_tiles, default=(1, 1), metavar="CxR",
                    help="also split the frame into C x R tiles (default 1x1)")
-    g.add_argument("--retries", type=int, default=1, metavar="N",
+    g.add_argument("--retries", type=_count("--retries"), default=1, metavar="N",
                    help="re-runs of a task that raised unexpectedly (default 1)")
 
 
