@@ -15,7 +15,10 @@ Every configuration renders the same frame (the Room's VPLs, ``lightcuts_mi.benc
   of their sums, the client's sums and develop.
 
 One untimed round first (a short render in each configuration: Dr.Jit's kernels reach the
-disk cache); then ``--repeats`` rounds, the configurations alternating. Throughput is
+disk cache); then ``--repeats`` rounds, the configurations alternating. The machine is
+shared: each measurement waits (at most 4 minutes) until its CPUs are idle, and records
+the CPU seconds other processes took during it (``others_cpu_s``: the machine's busy CPU
+seconds from /proc/stat less the measurement's own). Throughput is
 passes per second; ``speedup`` is one process's time over the farm's (medians). The set-up
 share is a worker's set-up over its first task (set-up + task), and the projection of N
 single-thread machines is ``T(N) = setup + ceil(tasks / N) * task + client``, from the
@@ -49,6 +52,7 @@ scene.integrator().render(scene, seed=0, spp=spp)
 dr.sync_thread()
 t2 = time.perf_counter()
 print(json.dumps({"file": lightcuts_mi.__file__, "load_s": t1 - t0, "render_s": t2 - t1,
+                  "own_cpu_s": time.process_time(),
                   "time_s": t2 - t0, "stats": {k: v for k, v in scene.integrator().stats.items()
                                                 if k.startswith("time_")}}))
 """
@@ -66,19 +70,70 @@ def one_process(variant, scene, res, spp, integ) -> dict:
 
 
 def farm_render(farm, scene, res, spp, integ, ppt) -> tuple:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res_ = farm.render(scene, spp, seed=0, res=res, integrator=integ, passes_per_task=ppt)
     wall = time.perf_counter() - t0
     busy = {}
     for row in res_.tasks:
         busy[row["pid"]] = busy.get(row["pid"], 0.0) + row["setup_s"] + row["time_s"]
     return res_, {"time_s": wall, "client_s": wall - max(busy.values()),
+                  # the workers' process CPU while they rendered (their set-up, tasks), and
+                  # this process's (the client)
+                  "own_cpu_s": sum(row.get("time_cpu_s", 0.0) for row in res_.tasks)
+                  + sum(r["setup_s"] for r in res_.tasks) + (time.process_time() - c0),
                   "setup_s": [row["setup_s"] for row in res_.tasks if row["setup_s"] > 0],
                   "task_s": [row["time_s"] for row in res_.tasks],
                   "task_cpu_s": [row.get("time_cpu_s", 0.0) for row in res_.tasks],
                   "workers_used": len(busy), **{k: res_.stats[k] for k in
                                                 ("tasks", "setup_share_of_task",
                                                  "setup_share_of_work")}}
+
+
+def _cpu_jiffies() -> tuple:
+    """(busy, total) CPU jiffies of the whole machine so far (/proc/stat)."""
+    with open("/proc/stat") as fh:
+        v = [int(x) for x in fh.readline().split()[1:]]
+    idle = v[3] + (v[4] if len(v) > 4 else 0)
+    return sum(v) - idle, sum(v)
+
+
+def wait_quiet(limit_s: float = 240.0, busy: float = 0.15) -> float:
+    """Wait (at most ``limit_s``) until the machine's CPUs are busy less than ``busy`` of the
+    time over 2 s: a measurement then starts on an idle machine. Returns that share."""
+    t0 = time.perf_counter()
+    while True:
+        a = _cpu_jiffies()
+        time.sleep(2.0)
+        b = _cpu_jiffies()
+        share = (b[0] - a[0]) / max(b[1] - a[1], 1)
+        if share < busy or time.perf_counter() - t0 > limit_s:
+            return share
+
+
+class MachineCPU:
+    """CPU seconds the whole machine spent during a measurement (all processes): less ours,
+    what other processes took from it."""
+
+    def __enter__(self):
+        self.a = _cpu_jiffies()
+        return self
+
+    def __exit__(self, *exc):
+        b = _cpu_jiffies()
+        self.busy_s = (b[0] - self.a[0]) / os.sysconf("SC_CLK_TCK")
+
+
+def measure(kind, fn) -> dict:
+    """``fn()``'s row, measured on a quiet machine, with the other processes' CPU seconds
+    during it (``others_cpu_s``: the machine's CPU seconds less this measurement's own)."""
+    quiet = wait_quiet()
+    with MachineCPU() as cpu:
+        row = fn()
+    row["busy_share_before"] = quiet
+    row["others_cpu_s"] = max(0.0, cpu.busy_s - row["own_cpu_s"])
+    print(f"  {kind}: {row['time_s']:.1f} s (machine busy {quiet:.0%} before; other "
+          f"processes {row['others_cpu_s']:.0f} CPU s during it)", flush=True)
+    return row
 
 
 def project(setup: float, task: float, client: float, tasks: int, n: int) -> float:
@@ -129,40 +184,34 @@ def main(argv=None) -> int:
             text = json.dumps(out, indent=2, default=str)
             atomic_write(args.output, lambda tmp: open(tmp, "w").write(text + "\n"))
 
-    farms = {k: Farm(k) for k in args.workers}
-    try:
-        # untimed: every configuration's kernels into Dr.Jit's disk cache
-        one_process(args.variant, args.scene, res, min(2, args.spp), integ)
-        for k, farm in farms.items():
+    # untimed: every configuration's kernels into Dr.Jit's disk cache
+    one_process(args.variant, args.scene, res, min(2, args.spp), integ)
+    for k in args.workers:
+        with Farm(k) as farm:
             farm_render(farm, args.scene, res, min(2 * k, args.spp), integ, 1)
-        images = {}
-        for r in range(args.repeats):
-            load = os.getloadavg()[0]
-            row = {"one_process": one_process(args.variant, args.scene, res, args.spp, integ)}
-            row["one_process"]["load_avg_before"] = load
-            print(f"round {r}: one process {row['one_process']['time_s']:.1f} s", flush=True)
-            for k in (args.workers if r % 2 == 0 else args.workers[::-1]):
-                # a fresh cluster per round: each worker pays its set-up again
-                farms[k].close()
-                farms[k] = Farm(k)
-                load = os.getloadavg()[0]
-                img, row[f"workers_{k}"] = farm_render(farms[k], args.scene, res, args.spp,
-                                                       integ, ppt)
-                row[f"workers_{k}"]["load_avg_before"] = load
-                images.setdefault(k, img.image)
-                print(f"round {r}: {k} worker(s) {row[f'workers_{k}']['time_s']:.1f} s",
-                      flush=True)
-            out["rounds"].append(row)
-            save()
-    finally:
-        for farm in farms.values():
-            farm.close()
+    images = {}
+    for r in range(args.repeats):
+        print(f"round {r}:", flush=True)
+        row = {"one_process": measure("one process", lambda: one_process(
+            args.variant, args.scene, res, args.spp, integ))}
+        for k in (args.workers if r % 2 == 0 else args.workers[::-1]):
+            # a cluster per measurement (started before, closed after it: no idle workers
+            # beside another measurement); each worker pays its set-up
+            with Farm(k) as farm:
+                def run():
+                    img, out_row = farm_render(farm, args.scene, res, args.spp, integ, ppt)
+                    images.setdefault(k, img.image)
+                    return out_row
+                row[f"workers_{k}"] = measure(f"{k} worker(s)", run)
+        out["rounds"].append(row)
+        save()
 
     med = statistics.median
     base = med(row["one_process"]["time_s"] for row in out["rounds"])
     base_cpu = med(row["one_process"]["stats"]["time_cpu_s"] for row in out["rounds"])
     summary = {"one_process": {"time_s": base, "passes_per_s": args.spp / base,
-                               "cpu_s": base_cpu}}
+                               "cpu_s": base_cpu, "others_cpu_s": med(
+                                   row["one_process"]["others_cpu_s"] for row in out["rounds"])}}
     for k in args.workers:
         rows = [row[f"workers_{k}"] for row in out["rounds"]]
         t = med(r["time_s"] for r in rows)
@@ -174,6 +223,7 @@ def main(argv=None) -> int:
             "setup_s": setup, "task_s": task, "client_s": client,
             "setup_share_of_task": setup / (setup + task),
             "setup_share_of_work": med(r["setup_share_of_work"] for r in rows),
+            "others_cpu_s": med(r["others_cpu_s"] for r in rows),
             # the render's CPU seconds (one process) over the farm's, per worker: steadier
             # than wall time on a shared machine
             "task_cpu_s_sum": med(sum(r["task_cpu_s"]) for r in rows),
