@@ -22,7 +22,7 @@ seconds from /proc/stat less the measurement's own). Throughput is
 passes per second; ``speedup`` is one process's time over the farm's (medians). The set-up
 share is a worker's set-up over its first task (set-up + task), and the projection of N
 single-thread machines is ``T(N) = setup + ceil(tasks / N) * task + client``, from the
-measured median set-up, task and client times (``client``: the farm's time less the
+median set-up, task and client times measured with the fewest workers (one per machine) (``client``: the farm's time less the
 busiest worker's set-up and tasks). Results as JSON (``-o``) and a table on stdout.
 """
 from __future__ import annotations
@@ -141,6 +141,71 @@ def project(setup: float, task: float, client: float, tasks: int, n: int) -> flo
     return setup + math.ceil(tasks / n) * task + client
 
 
+def summarise(out: dict, workers, machines) -> dict:
+    """Medians over the rounds of ``out``, and the projection to ``machines``."""
+    med = statistics.median
+    spp = out["spp"]
+    rounds = out["rounds"]
+    base = med(row["one_process"]["time_s"] for row in rounds)
+    base_cpu = med(row["one_process"]["stats"]["time_cpu_s"] for row in rounds)
+    summary = {"one_process": {"time_s": base, "passes_per_s": spp / base, "cpu_s": base_cpu,
+                               "others_cpu_s": med(row["one_process"].get("others_cpu_s", math.nan)
+                                                   for row in rounds)}}
+    for k in workers:
+        rows = [row[f"workers_{k}"] for row in rounds if f"workers_{k}" in row]
+        t = med(r["time_s"] for r in rows)
+        setup = med(s for r in rows for s in r["setup_s"])
+        task = med(s for r in rows for s in r["task_s"])
+        summary[f"workers_{k}"] = {
+            "time_s": t, "passes_per_s": spp / t, "speedup": base / t,
+            "setup_s": setup, "task_s": task,
+            "task_cpu_s": med(s for r in rows for s in r["task_cpu_s"]),
+            "client_s": med(r["client_s"] for r in rows),
+            "setup_share_of_task": setup / (setup + task),
+            "setup_share_of_work": med(r["setup_share_of_work"] for r in rows),
+            "others_cpu_s": med(r.get("others_cpu_s", math.nan) for r in rows),
+            # the tasks' CPU seconds against one process's render: the farm's own cost
+            "cpu_overhead": med(sum(r["task_cpu_s"]) for r in rows) / base_cpu - 1}
+    # one worker per machine: the single-worker run's set-up, task and client times
+    big = summary[f"workers_{min(workers)}"]
+    tasks = next(row[f"workers_{min(workers)}"]["tasks"] for row in rounds)
+    summary["projection"] = {
+        "model": "T(N) = setup + ceil(tasks / N) * task + client, from the run with the "
+                 "fewest workers; 'cpu': task = a task's CPU seconds (an idle core per "
+                 "worker), against one process's CPU seconds",
+        "tasks": tasks,
+        "rows": [{"machines": n,
+                  "time_s": project(big["setup_s"], big["task_s"], big["client_s"], tasks, n),
+                  "speedup": base / project(big["setup_s"], big["task_s"], big["client_s"],
+                                            tasks, n),
+                  "speedup_cpu": base_cpu / project(big["setup_s"], big["task_cpu_s"],
+                                                    big["client_s"], tasks, n)}
+                 for n in machines]}
+    return summary
+
+
+def print_table(out: dict) -> None:
+    summary = out["summary"]
+    n = len(out["rounds"])
+    print(f"\n{out['scene']} {out['res'][0]}x{out['res'][1]}, {out['spp']} passes, "
+          f"{out['passes_per_task']} per task, one thread per process, medians of {n}:")
+    print(f"  {'configuration':<14} {'time':>8} {'passes/s':>9} {'speedup':>8} "
+          f"{'set-up':>7} {'task':>7} {'set-up share':>12} {'others CPU':>10}")
+    one = summary["one_process"]
+    print(f"  {'one process':<14} {one['time_s']:7.1f}s {one['passes_per_s']:9.3f} {1:8.2f} "
+          f"{'':>7} {'':>7} {'':>12} {one['others_cpu_s']:9.0f}s")
+    for key, s in summary.items():
+        if key.startswith("workers_"):
+            print(f"  {key[8:] + ' worker(s)':<14} {s['time_s']:7.1f}s {s['passes_per_s']:9.3f} "
+                  f"{s['speedup']:8.2f} {s['setup_s']:6.2f}s {s['task_s']:6.1f}s "
+                  f"{s['setup_share_of_task']:11.1%} {s['others_cpu_s']:9.0f}s")
+    rows = summary["projection"]["rows"]
+    print("  projected speedup on N machines (wall-time tasks / CPU-time tasks): " + ", ".join(
+        f"{r['machines']}: {r['speedup']:.2f}x/{r['speedup_cpu']:.2f}x" for r in rows))
+    if "identical_images" in summary:
+        print(f"  images identical across worker counts: {summary['identical_images']}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scene", default=os.path.join(ROOT, "scenes", "room.xml"))
@@ -152,7 +217,19 @@ def main(argv=None) -> int:
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--project", type=int, nargs="+", default=[1, 2, 4, 8, 16, 32])
     ap.add_argument("-o", "--output", default=None)
+    ap.add_argument("--from-json", default=None, metavar="FILE",
+                    help="no render: summarise the rounds saved in FILE (a run cut short)")
     args = ap.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            out = json.load(fh)
+        workers = sorted(int(k[8:]) for k in out["rounds"][0] if k.startswith("workers_"))
+        out["summary"] = {**out.get("summary", {}), **summarise(out, workers, args.project)}
+        print_table(out)
+        if args.output:
+            with open(args.output, "w") as fh:
+                json.dump(out, fh, indent=2, default=str)
+        return 0
 
     import logging
 
@@ -206,59 +283,13 @@ def main(argv=None) -> int:
         out["rounds"].append(row)
         save()
 
-    med = statistics.median
-    base = med(row["one_process"]["time_s"] for row in out["rounds"])
-    base_cpu = med(row["one_process"]["stats"]["time_cpu_s"] for row in out["rounds"])
-    summary = {"one_process": {"time_s": base, "passes_per_s": args.spp / base,
-                               "cpu_s": base_cpu, "others_cpu_s": med(
-                                   row["one_process"]["others_cpu_s"] for row in out["rounds"])}}
-    for k in args.workers:
-        rows = [row[f"workers_{k}"] for row in out["rounds"]]
-        t = med(r["time_s"] for r in rows)
-        setup = med(s for r in rows for s in r["setup_s"])
-        task = med(s for r in rows for s in r["task_s"])
-        client = med(r["client_s"] for r in rows)
-        summary[f"workers_{k}"] = {
-            "time_s": t, "passes_per_s": args.spp / t, "speedup": base / t,
-            "setup_s": setup, "task_s": task, "client_s": client,
-            "setup_share_of_task": setup / (setup + task),
-            "setup_share_of_work": med(r["setup_share_of_work"] for r in rows),
-            "others_cpu_s": med(r["others_cpu_s"] for r in rows),
-            # the render's CPU seconds (one process) over the farm's, per worker: steadier
-            # than wall time on a shared machine
-            "task_cpu_s_sum": med(sum(r["task_cpu_s"]) for r in rows),
-            "cpu_overhead": med(sum(r["task_cpu_s"]) for r in rows) / base_cpu - 1}
-    big = summary[f"workers_{max(args.workers)}"]
-    tasks = out["rounds"][0][f"workers_{max(args.workers)}"]["tasks"]
-    summary["projection"] = {
-        "model": "T(N) = setup + ceil(tasks / N) * task + client",
-        "tasks": tasks, "rows": [{"machines": n,
-                                  "time_s": project(big["setup_s"], big["task_s"],
-                                                    big["client_s"], tasks, n),
-                                  "speedup": base / project(big["setup_s"], big["task_s"],
-                                                            big["client_s"], tasks, n)}
-                                 for n in args.project]}
+    out["summary"] = summarise(out, args.workers, args.project)
     if len(images) > 1:
         first = next(iter(images.values()))
-        summary["identical_images"] = all(np.array_equal(first, v) for v in images.values())
-    out["summary"] = summary
+        out["summary"]["identical_images"] = all(np.array_equal(first, v)
+                                                 for v in images.values())
     save()
-
-    print(f"\n{out['scene']} {args.res}, {args.spp} passes, {ppt} per task, one thread per "
-          f"process, medians of {args.repeats}:")
-    print(f"  {'configuration':<14} {'time':>8} {'passes/s':>9} {'speedup':>8} "
-          f"{'set-up':>7} {'task':>7} {'set-up share':>12}")
-    print(f"  {'one process':<14} {base:7.1f}s {args.spp / base:9.3f} {1:8.2f}")
-    for k in args.workers:
-        s = summary[f"workers_{k}"]
-        print(f"  {f'{k} worker(s)':<14} {s['time_s']:7.1f}s {s['passes_per_s']:9.3f} "
-              f"{s['speedup']:8.2f} {s['setup_s']:6.2f}s {s['task_s']:6.1f}s "
-              f"{s['setup_share_of_task']:11.1%}")
-    print("  projected (" + summary["projection"]["model"] + "): " + ", ".join(
-        f"{r['machines']}: {r['speedup']:.2f}x" for r in summary["projection"]["rows"]))
-    if "identical_images" in summary:
-        print(f"  images of {', '.join(map(str, args.workers))} workers identical: "
-              f"{summary['identical_images']}")
+    print_table(out)
     return 0
 
 
