@@ -196,7 +196,7 @@ def _load(spec: SceneSpec):
     scene = load_scene(spec.path, res=spec.res, params=dict(spec.params),
                        integrator=dict(spec.integrator))
     integrator = scene.integrator()
-    integrator.prime_lights(scene)
+    integrator.prime_lights(scene, scene.sensors()[0])
     dr.sync_thread()
     _SCENES[spec] = (scene, integrator)
     return scene, integrator, time.perf_counter() - t0

@@ -31,10 +31,12 @@ MODES = {
     "none": {},
     "spatial": {"coherence": "spatial"},
     # emitter leaves and fresh indirect VPLs per pass
-    "stochastic": {"coherence": "spatial", "estimator": "stochastic"},
+    "stochastic": {"coherence": "spatial", "estimator": "stochastic", "indirect": "vpls"},
     # emitter leaves only: pass-independent lights (a camera pass's samples shaded
     # together; a worker that starts at a later task primes pass 0's lights)
-    "stochastic-leaves": {"estimator": "stochastic", "indirect_vpls": 0},
+    "stochastic-leaves": {"estimator": "stochastic", "indirect": "vpls", "indirect_vpls": 0},
+    # the stochastic default: path-traced indirect light
+    "stochastic-paths": {"estimator": "stochastic", "indirect_vpls": 0},
 }
 
 
@@ -72,6 +74,7 @@ def test_plan_depends_on_the_frame_only():
 
 @pytest.mark.parametrize("mode,tiles", [("none", (1, 1)), ("spatial", (1, 1)),
                                         ("stochastic", (1, 1)), ("stochastic-leaves", (1, 1)),
+                                        ("stochastic-paths", (1, 1)),
                                         ("none", (2, 2)), ("spatial", (2, 1)),
                                         ("stochastic", (2, 2))])
 def test_two_workers_same_bits_as_one_process(cluster, local, mode, tiles):
@@ -156,7 +159,7 @@ def test_unexpected_task_error_is_one_line(local, monkeypatch):
 
 def test_cli_workers_2_same_exr_as_workers_0(tmp_path):
     args = [SCENE, "--res", "24x16", "--spp", "4", "-D", "area_vpls=64", "-D",
-            "indirect_vpls=256", "--estimator", "stochastic", "--passes-per-task", "2"]
+            "indirect_vpls=0", "--estimator", "stochastic", "--passes-per-task", "2"]
     p0 = cli("render", *args, "-o", tmp_path / "w0.exr", "--workers", "0",
              "--stats-json", tmp_path / "w0.json")
     assert p0.returncode == 0, p0.stderr

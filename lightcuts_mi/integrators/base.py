@@ -27,7 +27,11 @@ RENDER_PARAMS = Schema(
     Param("max_delta_depth", int, 6, "delta (mirror/glass) bounces followed from the camera "
           "to the first non-delta surface", minimum=0),
     Param("hide_emitters", bool, False, "do not add the radiance of directly seen emitters "
+          "(as ``path``'s: emitters seen in mirrors and through glass stay) "
           "and of the environment"),
+    Param("max_depth", int, -1, "the longest light path, as ``path``'s ``max_depth`` (-1: "
+          "unbounded, 2: direct light only, 1: emitters only); the camera's delta bounces "
+          "count"),
     Param("batch_size", int, 1 << 21, "working-set budget per kernel launch ((point, VPL) "
           "pairs, cut entries): lower it to save memory", minimum=1024),
 )
@@ -68,7 +72,13 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         super().__init__(props)
         #: every XML parameter's value (read once, checked, by :attr:`SCHEMA`)
         self.params = self.SCHEMA.read(props)
-        self.vpl_options = VPLOptions.from_values(self.params)
+        self.max_depth = self.params["max_depth"]
+        if self.max_depth == 0 or self.max_depth < -1:
+            raise ValueError(f"parameter 'max_depth': {self.max_depth} is not accepted; an "
+                             "integer >= 1 (2: direct light only, as path's), or -1 for "
+                             "unbounded paths")
+        #: the VPL options as given (``indirect_vpls`` -1: chosen per image by render())
+        self.vpl_options = VPLOptions.from_values(self.params, self.max_depth)
         self.max_delta_depth = self.params["max_delta_depth"]
         self.batch_size = self.params["batch_size"]
         self.hide_emitters = self.params["hide_emitters"]
@@ -82,6 +92,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         #: a camera group's samples are shaded together, in the same kernels
         self.pass_independent = False
         self._vpl_cache = None
+        self._primed = None     #: (id(scene), options) whose pass 0 lights are known
+        self._render_vpls = self.vpl_options.resolved(0)   #: of the render (auto resolved)
         self._emitters = None   #: (id(scene), SceneEmitters) of the last scene
         #: optional ``callable(phase: str, done: int, total: int)``, told of the progress of
         #: the phases (the command line draws a progress bar with it on a terminal)
@@ -100,7 +112,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         lights are :attr:`pass_independent`); the last set made is kept and re-used while
         the scene and parameters stay the same (renders of one pass, ``fresh_vpls`` off,
         pass-independent lights)."""
-        opts = self.vpl_options.for_pass(0 if self.pass_independent else p)
+        opts = self._render_vpls.for_pass(0 if self.pass_independent else p)
         key = (id(scene), tuple(vars(opts).items()))
         self._time_gen = self._time_prep = 0.0
         if self._vpl_cache is None or self._vpl_cache[0] != key:
@@ -114,13 +126,33 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
     def _prepare_lights(self, scene: "mi.Scene", vpls: VPLSet) -> None:
         """Hook for per-VPL-set preprocessing (light trees)."""
 
-    def prime_lights(self, scene: "mi.Scene") -> None:
+    def indirect_by_vpls(self) -> bool:
+        """Whether the indirect light (``max_depth``) comes from indirect VPLs (the
+        ``indirect_vpls=-1`` default then chooses their number)."""
+        return True
+
+    def _resolve_vpls(self, sensor: "mi.Sensor") -> None:
+        """The render's VPL options (``indirect_vpls=-1`` chosen for the film's crop
+        window: every part of a frame, a tile too, has the frame's VPLs)."""
+        size = sensor.film().crop_size()
+        self._render_vpls = self.vpl_options.resolved(int(size[0] * size[1])) \
+            if self.indirect_by_vpls() else VPLOptions(**dict(vars(self.vpl_options),
+                                                          indirect_vpls=0))
+
+    def prime_lights(self, scene: "mi.Scene", sensor=0) -> None:
         """Make pass 0's lights (and so :attr:`pass_independent`) known, as the first pass
         of a whole render does: a part of a render that starts later (a farm's task) then
         shades with the same lights and trees as the whole render."""
-        if self._vpl_cache is None or self._vpl_cache[0][0] != id(scene):
+        if isinstance(sensor, int):
+            sensor = scene.sensors()[sensor]
+        self._resolve_vpls(sensor)
+        if self._primed != self._prime_key(scene):
             self._pass = 0
             self.vpls(scene, 0)
+            self._primed = self._prime_key(scene)
+
+    def _prime_key(self, scene) -> tuple:
+        return id(scene), tuple(vars(self._render_vpls).items())
 
     # ---------------------------------------------------------------- render
     def render(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
@@ -163,14 +195,17 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                                "time_shading_s"), 0.0)
         n_points = 0
         size = sensor.film().crop_size() if tile is None else tile[2:]
+        self._resolve_vpls(sensor)
         group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
         with dr.suspend_grad():
             if p0 > 0:
-                self.prime_lights(scene)
+                self.prime_lights(scene, sensor)
             for p in range(p0, p1):
                 self._pass = p
                 report("VPLs and light trees", p - p0, p1 - p0)
                 vpls = self.vpls(scene, p)
+                if p == 0:
+                    self._primed = self._prime_key(scene)
                 times["time_vpls_s"] += self._time_gen
                 times["time_prepare_s"] += self._time_prep
                 if (p - p0) % group == 0:
@@ -180,7 +215,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                     gseed = int(seed) if p == 0 else \
                         (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) & 0x7FFFFFFF
                     group_cam = camera_pass(scene, sensor, gseed, min(group, p1 - p),
-                                            self.max_delta_depth, not self.hide_emitters, tile)
+                                            self.max_delta_depth, not self.hide_emitters,
+                                            self.max_depth, tile)
                     times["time_camera_s"] += _now() - tc
                     if p == p0:
                         # float64 sums: atomics add a pixel's samples in a different order
@@ -194,8 +230,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         self.begin_render(group_cam.width, group_cam.height, p1 - p0)
                     weights += group_cam.weights
                     alpha += group_cam.alpha
-                    if not self.hide_emitters:
-                        image += group_cam.emitted
+                    image += group_cam.emitted   # (hide_emitters: seen through delta only)
                 if self.pass_independent and (p - p0) % group:
                     continue                 # (shaded with the first pass of its group)
                 self._group_start = p - (p - p0) % group
@@ -230,6 +265,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             "vpls_by_source": dict(vpls.counts),
             "indirect_clamp_g": vpls.clamp_g,
             "fresh_vpls": bool(self.vpl_options.fresh_vpls),
+            "indirect_vpls": int(self._render_vpls.indirect_vpls),
+            "indirect_vpls_auto": self.vpl_options.indirect_vpls == -1,
+            "indirect_depth": int(self._render_vpls.indirect_depth),
+            "max_depth": int(self.max_depth),
             "shading_points": n_points,
             **times,          # VPLs: 0 when re-used from an earlier render; trees (lightcuts)
             "time_total_s": _now() - t0,
