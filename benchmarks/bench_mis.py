@@ -1,6 +1,8 @@
 """Equal time against Mitsuba's ``path`` for the stochastic estimator's light sampling
 (issue 20): light samples only (``mis`` off) against MIS with one BSDF direction per point
 (balance and power heuristics), and indirect light as VPLs against ``indirect="paths"``.
+The defaults (MIS, balance; with ``max_depth`` > 2 path-traced indirect light) are the mode
+``stochastic-spatial``, whose frame is the budgets' unit.
 
 Each cell: :func:`lightcuts_mi.bench.equal_time_rows` (the spp that fits the budget from a
 fit of each mode's time, relMSE against a cached ``path`` reference of the same
@@ -27,10 +29,10 @@ ST = {"type": "lightcuts", "estimator": "stochastic", "coherence": "spatial"}
 
 def modes(depth: int) -> tuple:
     if depth == 2:
-        return (("light-only", dict(ST, mis=False)), ("mis-balance", dict(ST)),
+        return (("light-only", dict(ST, mis=False)), ("stochastic-spatial", dict(ST)),
                 ("mis-power", dict(ST, mis_heuristic="power")), ("path", {"type": "path"}))
     return (("vpls", dict(ST, indirect_vpls=32000, indirect_depth=depth - 2)),
-            ("paths-mis", dict(ST, indirect="paths")),
+            ("stochastic-spatial", dict(ST, indirect="paths")),
             ("paths-light-only", dict(ST, indirect="paths", mis=False)),
             ("path", {"type": "path"}))
 
