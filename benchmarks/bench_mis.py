@@ -12,7 +12,6 @@ short); the ratios are measured side by side in one run.
     python benchmarks/bench_mis.py --scene bulbs --res 160x120 --depth 2 -o OUT.json
 """
 import argparse
-import json
 import os
 import sys
 
@@ -59,8 +58,7 @@ def main(argv=None) -> int:
             "bias"]
     print(bench.format_table(rows, cols))
     if a.output:
-        with open(a.output, "w") as f:
-            json.dump(rows, f, indent=1)
+        bench.write_rows(a.output, rows)
     return 0
 
 

@@ -11,7 +11,6 @@ non-delta hit); and the median time of a frame. Modes alternate per seed.
     python benchmarks/bench_mis_variance.py --scene bulbs --res 160x120 --seeds 16 -o OUT.json
 """
 import argparse
-import json
 import os
 import sys
 import time
@@ -88,8 +87,8 @@ def main(argv=None) -> int:
         print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                         for k, v in r.items()))
     if a.output:
-        with open(a.output, "w") as f:
-            json.dump(rows, f, indent=1)
+        from lightcuts_mi.bench import write_rows
+        write_rows(a.output, rows)
     return 0
 
 
