@@ -7,6 +7,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+import lightcuts_scenes
 from conftest import SCENES
 from lightcuts_mi.metrics import compare
 from lightcuts_mi.reference import emitter_pixels, render_reference
@@ -24,6 +25,7 @@ def test_default_image_mean_is_paths(name, depth, tmp_path):
     image mean within 2% of ``path``'s of the same ``max_depth`` (measured at 48x36: -0.1%
     to -1.7% bounded, the indirect clamp's bias; -0.5% to +0.2% stochastic)."""
     path = os.path.join(SCENES, name)
+    lightcuts_scenes.ensure_for(path)     # (the Room's meshes are generated on demand)
     scene = load_scene(path, res=RES)
     ref, _ = render_reference(path, max_depth=depth, spp=2048, res=RES, spp_per_pass=2048,
                               cache_dir=str(tmp_path), hide_emitters=True)

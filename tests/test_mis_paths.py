@@ -11,6 +11,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
+import lightcuts_scenes
 from conftest import SCENES
 from lightcuts_mi.metrics import compare
 from lightcuts_mi.reference import emitter_pixels, render_reference
@@ -31,6 +32,7 @@ def test_mis_weights_of_both_sides_sum_to_one():
 
 
 def _bulbs_estimator(cut_size=8):
+    lightcuts_scenes.ensure_for(os.path.join(SCENES, "bulbs.xml"))   # (meshes on demand)
     scene = load_scene(os.path.join(SCENES, "bulbs.xml"), res=(24, 18))
     integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "cut_size": cut_size,
                           "area_vpls": 16})
@@ -83,6 +85,7 @@ def test_leaf_probability_is_the_descents_probability():
 
 def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=None):
     path = os.path.join(SCENES, name)
+    lightcuts_scenes.ensure_for(path)     # (generated scenes' meshes, on demand)
     scene = load_scene(path, res=res)
     ref, _ = render_reference(path, max_depth=max_depth, spp=ref_spp, res=res,
                               spp_per_pass=ref_spp, cache_dir=str(tmp_path), hide_emitters=True)
