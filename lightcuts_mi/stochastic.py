@@ -232,8 +232,9 @@ class StochasticEstimator:
                 vpts, origin, beta, vkey = (vpts.take(keep), dr.gather(mi.UInt32, origin, keep),
                                             dr.gather(mi.Color3f, beta, keep),
                                             dr.gather(mi.UInt32, vkey, keep))
+            # (the root's index opaque: it changes with the tree, a literal would recompile)
             roots = {k: (dr.arange(mi.UInt32, vpts.count),
-                         dr.full(mi.UInt32, t.root, vpts.count))
+                         dr.opaque(mi.UInt32, t.root) + dr.zeros(mi.UInt32, vpts.count))
                      for k, t in self.search.trees.items()}
             L, r, _, nxt2 = self.vertex(vpts, roots, vkey, None,
                                         continue_path=self._lit(depth + 1))
@@ -302,15 +303,17 @@ class StochasticEstimator:
             dr.eval(total, rays, size)
         nxt = None
         # (a path vertex's delta lobes: the light of an emitter seen through them)
-        if self.bsdf_mis or continue_path or ctx.type_mask != self.ctx_smooth.type_mask:
-            L, traced, nxt = self.bsdf_sample(pts, pdata, cuts, pkey, ctx, continue_path)
+        delta_lobes = ctx.type_mask != self.ctx_smooth.type_mask
+        if self.bsdf_mis or continue_path or delta_lobes:
+            L, traced, nxt = self.bsdf_sample(pts, pdata, cuts, pkey, ctx, continue_path,
+                                              delta_lobes)
             total += mi.Color3d(L)
             rays += traced
             dr.eval(total, rays)
         return mi.Color3f(total), rays, size, nxt
 
     def bsdf_sample(self, pts: ShadingPoints, pdata: dict, cuts: dict, pkey, ctx,
-                    continue_path: bool) -> tuple:
+                    continue_path: bool, delta_lobes: bool) -> tuple:
         """One BSDF direction per point (``ctx``'s lobes) and the first surface it hits.
 
         An emitter hit (or the environment, on a miss) that a tree light stands for adds
@@ -322,7 +325,7 @@ class StochasticEstimator:
         nothing (its VPLs estimate it whole). Returns that radiance, the rays traced (1
         per point that drew a direction) and, with ``continue_path``, the next path
         vertices: (their points, the index of their point in ``pts``, the BSDF weight,
-        their random key)."""
+        their random key). ``delta_lobes``: ``ctx`` holds delta lobes (a path vertex)."""
         P = pts.count
         si, bsdf = pts.si, pts.bsdf
         seed = pts.pixel * 0x9E3779B1 + 0x7F4A7C15
@@ -335,7 +338,6 @@ class StochasticEstimator:
         ray = si.spawn_ray(si.to_world(bs.wo))
         hit = self.scene.ray_intersect(ray, active)
         L = dr.zeros(mi.Color3f, P)
-        delta_lobes = ctx.type_mask != self.ctx_smooth.type_mask
         if self.leaf_of_emitter or delta_lobes:
             emitter = hit.emitter(self.scene, active)       # (the environment on a miss)
             eid = dr.reinterpret_array(mi.UInt32, emitter)
