@@ -18,7 +18,8 @@ area (any shape)          ``oriented``     ``area_vpls`` stratified ``sample_pos
 ``directional``           ``directional``  one light, its irradiance
 indirect light            ``oriented``     ``indirect_vpls`` light paths (instant radiosity):
                                            at each non-delta hit a VPL of intensity
-                                           ``flux * rho / pi`` (rho: diffuse reflectance),
+                                           ``flux * rho / pi`` (rho: albedo of the smooth
+                                           reflection lobes, :func:`albedo`),
                                            continued by BSDF sampling, Russian roulette,
                                            at most ``indirect_depth`` bounces
 ========================  ===============  ==================================================
@@ -483,6 +484,58 @@ def _concat(kind: str, blocks: list, emitters_dr) -> PointLights | None:
         emitters_dr=emitters_dr if kind == "omni" else None)
 
 
+def light_rays(scene: "mi.Scene", em: SceneEmitters, index: "mi.UInt32", u: "mi.Float",
+               u_pos: "mi.Point2f", u_dir: "mi.Point2f") -> tuple:
+    """Rays leaving the emitters ``index`` (indices into ``scene.emitters()``) and their flux
+    (``emitter.sample_ray``; ``u``: the wavelength sample, ``u_pos``/``u_dir``: the spatial and
+    directional samples).
+
+    Environment emitters' rays start anew on the disk perpendicular to their world direction.
+    Mitsuba's ``envmap.sample_ray`` (3.9.1) puts the disk perpendicular to the direction in
+    the map's *local* frame, so with a rotating ``to_world`` the disk, seen along the ray, is
+    foreshortened by the cosine between the two directions while the weight is still that of
+    the whole disk (``pi r^2 / pdf``): the light paths carry too much flux, without bound as
+    the two directions become orthogonal (1.8x on a plane under the living room's sky).
+    The disk, its radius and the weight are Mitsuba's; only the origin is recomputed
+    (``constant`` draws its rays another way, correctly, and keeps them)."""
+    emitter = dr.gather(mi.EmitterPtr, em.emitters_dr, index)
+    ray, flux = emitter.sample_ray(0.0, u, u_pos, u_dir, True)
+    env = np.array([e.class_name() == "EnvironmentMapEmitter" for e in scene.emitters()])
+    if env.any() and scene.bbox().valid():
+        is_env = dr.gather(mi.Bool, mi.Bool(env.tolist()), index)
+        sphere = scene.bbox().bounding_sphere()
+        radius = dr.maximum(mi.math.RayEpsilon, sphere.radius * (1.0 + mi.math.RayEpsilon))
+        offset = mi.warp.square_to_uniform_disk_concentric(u_pos)
+        perpendicular = mi.Frame3f(ray.d).to_world(mi.Vector3f(offset.x, offset.y, 0.0))
+        origin = mi.Point3f(sphere.center) + (perpendicular - ray.d) * radius
+        ray.o = dr.select(is_env, origin, ray.o)
+    return ray, mi.Color3f(flux)
+
+
+#: BSDF samples that estimate an indirect VPL's reflectance (:func:`albedo`)
+ALBEDO_SAMPLES = 4
+
+
+def albedo(bsdf: "mi.BSDFPtr", si: "mi.SurfaceInteraction3f", sampler: "mi.Sampler",
+           active=True) -> "mi.Color3f":
+    """The share of the light arriving from ``si.wi`` that the smooth reflection lobes send
+    back, estimated by :data:`ALBEDO_SAMPLES` BSDF samples of those lobes: an indirect VPL's
+    reflectance ``rho`` (its intensity ``flux * rho / pi``).
+
+    The VPL re-emits that light diffusely, so the light it adds is the surface's: its
+    diffuse reflectance alone would count a coating's whole texture (rough plastic: 0.8 of
+    which ~0.6 leaves diffusely) and lose its glossy share. Delta and transmission lobes are
+    left to the light path, which continues through them to deposit the light where it lands.
+    A one-sided BSDF hit from behind gives 0."""
+    ctx = mi.BSDFContext(mi.TransportMode.Importance,
+                         mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection)
+    rho = mi.Color3f(0.0)
+    for _ in range(ALBEDO_SAMPLES):
+        _, w = bsdf.sample(ctx, si, sampler.next_1d(active), sampler.next_2d(active), active)
+        rho += mi.Color3f(w)
+    return dr.select(active, rho / ALBEDO_SAMPLES, 0.0)
+
+
 def _indirect_vpls(scene, opts: VPLOptions, rng, em: SceneEmitters):
     """Instant radiosity: trace light paths and deposit a VPL at each non-delta hit.
 
@@ -496,9 +549,8 @@ def _indirect_vpls(scene, opts: VPLOptions, rng, em: SceneEmitters):
     dist = mi.DiscreteDistribution(from_numpy(mi.Float, em.weight[em.order].astype(np.float32)))
     k, u, pick_w = dist.sample_reuse_pmf(sampler.next_1d())
     index = dr.gather(mi.UInt32, u32(em.order), k)
-    emitter = dr.gather(mi.EmitterPtr, em.emitters_dr, index)
-    ray, flux = emitter.sample_ray(0.0, u, sampler.next_2d(), sampler.next_2d(), True)
-    flux = mi.Color3f(flux) / pick_w / m
+    ray, flux = light_rays(scene, em, index, u, sampler.next_2d(), sampler.next_2d())
+    flux = flux / pick_w / m
     # every kernel that holds a call over the emitters or BSDFs holds each instance's code:
     # evaluate what the calls give at once, never re-traced by later reads
     dr.eval(ray, flux)
@@ -511,12 +563,10 @@ def _indirect_vpls(scene, opts: VPLOptions, rng, em: SceneEmitters):
         active &= si.is_valid()
         bsdf = si.bsdf(ray)
         smooth = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-        rho = mi.Color3f(bsdf.eval_diffuse_reflectance(si, active))
         side = dr.sign(mi.Frame3f.cos_theta(si.wi))
-        # a one-sided BSDF hit from behind reflects nothing: test it with the BSDF itself
-        facing = dr.max(mi.Color3f(bsdf.eval(ctx, si, mi.Vector3f(0, 0, side), active))) > 0
+        rho = albedo(bsdf, si, sampler, active & smooth)
         I = flux * rho * dr.inv_pi
-        store = active & smooth & facing & (dr.max(I) > 0)
+        store = active & smooth & (dr.max(I) > 0)
         n = mi.Vector3f(si.sh_frame.n) * side
         dr.eval(si, n, I, store)
         idx = dr.compress(store)

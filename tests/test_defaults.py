@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import lightcuts_scenes
-from conftest import SCENES
+from conftest import SCENES, shared_scene
 from lightcuts_mi.metrics import compare
 from lightcuts_mi.reference import emitter_pixels, render_reference
 from lightcuts_mi.scene_io import load_scene
@@ -17,31 +17,46 @@ from lightcuts_mi.vpls import VPLOptions
 RES = (32, 24)
 
 
-@pytest.mark.parametrize("name", ["room.xml", "cbox_area.xml", "lights_sphere.xml"])
+#: scene -> (resolution, the bound on the bounded default's mean bias against ``path``,
+#: the stochastic estimator's spp: its sun patches make the living room noisy)
+MEAN_BIAS = {"room.xml": (RES, 0.02, 16), "cbox_area.xml": (RES, 0.02, 16),
+             "lights_sphere.xml": (RES, 0.02, 16), "living-room": ((48, 27), 0.04, 128)}
+
+
+@pytest.mark.parametrize("name", sorted(MEAN_BIAS))
 @pytest.mark.parametrize("depth", [3, 5])
 def test_default_image_mean_is_paths(name, depth, tmp_path):
     """The default ``lightcuts`` (bounded, indirect VPLs chosen for the image) and the
     stochastic estimator (path-traced indirect light) with only ``max_depth`` given: the
     image mean within 2% of ``path``'s of the same ``max_depth`` (measured at 48x36: -0.1%
-    to -1.7% bounded, the indirect clamp's bias; -0.5% to +0.2% stochastic)."""
-    path = os.path.join(SCENES, name)
-    lightcuts_scenes.ensure_for(path)     # (the Room's meshes are generated on demand)
-    scene = load_scene(path, res=RES)
-    ref, _ = render_reference(path, max_depth=depth, spp=2048, res=RES, spp_per_pass=2048,
+    to -1.7% bounded, the indirect clamp's bias; -0.5% to +0.2% stochastic). The living
+    room (lit through its windows, the light of its sun patches bounced) within its
+    indirect clamp's bias, which the README measures: 4% (the stochastic estimator is held
+    to 2% there too)."""
+    res, bound, stochastic_spp = MEAN_BIAS[name]
+    if name == "living-room":
+        path = shared_scene("living-room", "scene_mi3.xml")
+    else:
+        path = os.path.join(SCENES, name)
+        lightcuts_scenes.ensure_for(path)     # (the Room's meshes are generated on demand)
+    scene = load_scene(path, res=res)
+    ref, _ = render_reference(path, max_depth=depth, spp=2048, res=res, spp_per_pass=2048,
                               cache_dir=str(tmp_path), hide_emitters=True)
     keep = ~emitter_pixels(scene)
-    for params, spp in (({}, 4), ({"estimator": "stochastic"}, 16)):
+    for params, spp in (({}, 4), ({"estimator": "stochastic"}, stochastic_spp)):
         integ = mi.load_dict({"type": "lightcuts", "max_depth": depth, "hide_emitters": True,
                               **params})
         out = compare(np.array(integ.render(scene, seed=1, spp=spp)), ref, mask=keep,
                       with_flip=False)
-        assert abs(out["mean_bias"]) < 0.02, (name, depth, params, out["mean_bias"])
+        print(name, depth, params, round(out["mean_bias"], 4))
+        assert abs(out["mean_bias"]) < (0.02 if params else bound), \
+            (name, depth, params, out["mean_bias"])
         s = integ.stats
         assert s["max_depth"] == depth and s["indirect_vpls_auto"]
         if params:
             assert s["indirect"] == "paths" and s["indirect_vpls"] == 0
         else:
-            assert s["indirect_vpls"] == VPLOptions.auto_indirect_vpls(RES[0] * RES[1])
+            assert s["indirect_vpls"] == VPLOptions.auto_indirect_vpls(res[0] * res[1])
             assert s["indirect_depth"] == depth - 2
 
 

@@ -5,7 +5,8 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from lightcuts_mi.vpls import VPLOptions, generate_vpls, geometry, stratified_2d
+from lightcuts_mi.vpls import (SceneEmitters, VPLOptions, generate_vpls, geometry,
+                               light_rays, stratified_2d)
 
 RGB = [1.0, 2.0, 3.0]
 
@@ -135,6 +136,35 @@ def test_environment_vpls_integrate_radiance(env, tmp_path):
     np.testing.assert_allclose(_vpl_power(vpls, "directional"), ref, rtol=0.02)
     d = np.array(vpls.lights["directional"].p).reshape(3, -1)
     np.testing.assert_allclose(np.linalg.norm(d, axis=0), 1.0, atol=1e-4)
+
+
+@pytest.mark.parametrize("turn", [0.0, 60.0, 90.0])
+def test_light_paths_of_a_rotated_envmap_carry_its_irradiance(turn, tmp_path):
+    """The light paths' flux through a plane equals its irradiance by ``sample_direction``,
+    for an ``envmap`` turned by ``to_world``: Mitsuba's own ``sample_ray`` (3.9.1) puts its
+    ray disk in the map's local frame and gives 1.8x on the living room's sky."""
+    img = np.full((32, 64, 3), 0.2, np.float32)
+    img[10:14, 20:26] = [60.0, 40.0, 20.0]             # a sun 20-30 degrees above the horizon
+    path = str(tmp_path / "sky.exr")
+    mi.Bitmap(img).write(path)
+    env = {"type": "envmap", "filename": path,
+           "to_world": mi.ScalarTransform4f().rotate([0, 0, 1], turn).rotate([1, 0, 0], 90)}
+    scene = mi.load_dict({"type": "scene", "env": env, "plane": {"type": "rectangle"}})
+    n = 1 << 21
+    s = mi.load_dict({"type": "independent"})
+    s.seed(3, n)
+    ray, flux = light_rays(scene, SceneEmitters.of(scene), dr.zeros(mi.UInt32, n),
+                           s.next_1d(), s.next_2d(), s.next_2d())
+    hit = np.array(scene.ray_intersect(ray).is_valid() & (ray.d.z < 0))
+    E_paths = (np.array(flux) * hit).sum(1) / n / 4.0   # the plane's upper face: area 4
+    m = 1 << 18
+    s.seed(4, m)
+    it = dr.zeros(mi.SurfaceInteraction3f, m)
+    it.p = mi.Point3f(0, 0, 1e-3)
+    ds, w = scene.emitters()[0].sample_direction(it, s.next_2d())
+    E_nee = (np.array(mi.Color3f(w)) * np.maximum(np.array(ds.d.z), 0)).sum(1) / m
+    assert E_nee.min() > 1.0
+    np.testing.assert_allclose(E_paths, E_nee, rtol=0.03)
 
 
 def test_directional_emitter_is_one_light():
