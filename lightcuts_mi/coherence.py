@@ -5,9 +5,15 @@
 ``spatial``
     The sketch (Wang, Xie & Wang 2011), batched for a wavefront renderer:
 
-    1. **Grid.** The scene's bounding box is divided into ``k x bk x ck`` cubic cells,
-       ``1 : b : c`` the box's side ratios (longest side first), with
-       ``k = ceil(sqrt(n) / grid_density)``, n the number of pixels covered by the scene.
+    1. **Grid.** The box of the camera pass's shading points (the box holding 99% of them
+       on each axis: the scene's box, which a sky sphere or a distant emitter inflates,
+       would put a whole model in a handful of cells) is divided into ``k x bk x ck``
+       cubic cells, ``1 : b : c`` the box's side ratios (longest side first), with
+       ``k = ceil(sqrt(n) / grid_density)``, n the number of pixels covered by the scene;
+       cells of the same size go on beyond the box for the points outside it. Where the
+       footprint of ``FOOTPRINT_CELL * grid_density`` pixels is smaller than a cell (a
+       model seen against a sky sphere that holds half of the points), a point's cell is
+       that much smaller, by powers of two (:func:`footprints`, :meth:`Grid.levels`).
        The sketch's formula is lost from its text but for a square root of n; we read it
        as making the cell edge proportional to the footprint of ``grid_density`` pixels:
        a surface seen by the camera then puts about ``grid_density^2`` points in each cell
@@ -100,11 +106,18 @@ class SpatialOptions:
 
 @dataclass
 class Grid:
-    """A grid of cubic cells over a box (host arrays)."""
+    """Cubic cells of edge ``cell`` (host arrays): ``dims`` of them span the box the grid
+    was made for (:meth:`over`, :meth:`over_points`), and the cells go on beyond it, so a
+    point outside the box lies in a cell of the same size (never in a stretched edge cell)."""
 
     lo: np.ndarray
     cell: float
-    dims: np.ndarray   #: cells per axis
+    dims: np.ndarray   #: cells per axis over the box
+
+    #: a cell's index packs its level and its (i, j, k) relative to ``lo``, each within
+    #: +-2^17 cells; a level l cell has the edge ``cell * 2^l`` (:meth:`cell_index`)
+    _SPAN = 1 << 18
+    _LEVELS = 16   #: levels -8 .. 7
 
     @classmethod
     def over(cls, lo, hi, k: int) -> "Grid":
@@ -115,20 +128,76 @@ class Grid:
         pad = (dims * cell - ext) / 2  # centre the grid on the box
         return cls(lo - pad, cell, dims)
 
+    @classmethod
+    def over_points(cls, p: np.ndarray, k: int, share: float = 0.99) -> "Grid":
+        """The grid of ``k`` cells along the longest side of the box of the shading points
+        ``p`` (N,3): the box that holds ``share`` of them on every axis (the quantiles
+        ``(1 - share) / 2`` and ``(1 + share) / 2``), so a few points on a distant emitter
+        do not make the cells 20x too large (the scene's box would)."""
+        if p.shape[0] == 0:
+            return cls.over(np.zeros(3), np.ones(3), k)
+        q = (1.0 - share) / 2
+        lo, hi = np.quantile(p, [q, 1.0 - q], axis=0)
+        return cls.over(lo, hi, k)
+
     @staticmethod
     def default_k(n_covered: int, density: float) -> int:
         return max(1, int(np.ceil(np.sqrt(max(n_covered, 1)) / density)))
 
-    def cell_index(self, p: np.ndarray) -> np.ndarray:
-        ijk = np.clip(np.floor((p - self.lo) / self.cell).astype(np.int64), 0, self.dims - 1)
-        return (ijk[:, 2] * self.dims[1] + ijk[:, 1]) * self.dims[0] + ijk[:, 0]
+    def levels(self, edge: np.ndarray) -> np.ndarray:
+        """Per point, the level whose cell edge is nearest ``edge`` (a length per point)."""
+        h = self._LEVELS // 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lv = np.round(np.log2(np.asarray(edge, np.float64) / self.cell))
+        return np.clip(np.nan_to_num(lv, nan=0.0, posinf=h - 1, neginf=-h), -h, h - 1) \
+            .astype(np.int64)
+
+    def cell_index(self, p: np.ndarray, level: np.ndarray | None = None) -> np.ndarray:
+        """The cell of each point (``level``: per point, default 0)."""
+        h, S = self._SPAN // 2, self._SPAN
+        lv = np.zeros(p.shape[0], np.int64) if level is None else np.asarray(level, np.int64)
+        size = self.cell * np.exp2(lv.astype(np.float64))[:, None]
+        ijk = np.clip(np.floor((p - self.lo) / size), -h, h - 1).astype(np.int64) + h
+        return (((lv + self._LEVELS // 2) * S + ijk[:, 2]) * S + ijk[:, 1]) * S + ijk[:, 0]
 
     def cell_bounds(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        i = index % self.dims[0]
-        j = (index // self.dims[0]) % self.dims[1]
-        k = index // (self.dims[0] * self.dims[1])
-        lo = self.lo + np.stack([i, j, k], axis=1) * self.cell
-        return lo, lo + self.cell
+        h, S = self._SPAN // 2, self._SPAN
+        ijk = np.stack([index % S, (index // S) % S, (index // (S * S)) % S], axis=1) - h
+        lv = index // (S * S * S) - self._LEVELS // 2
+        size = self.cell * np.exp2(lv.astype(np.float64))[:, None]
+        lo = self.lo + ijk * size
+        return lo, lo + size
+
+
+#: a point's cell is the grid's, or smaller where the footprint of ``FOOTPRINT_CELL *
+#: grid_density`` pixels at the point is (by powers of two): the grid's cell assumes the
+#: points' box is what the camera sees, and a model seen against a sky sphere is far less
+#: (measured: 4 keeps the Room's clusters, and halves the over-cut nodes of a model
+#: inside a sky sphere, ``scenes/sky_dome.xml``)
+FOOTPRINT_CELL = 4.0
+
+
+def footprints(p: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:
+    """Per shading point, the length one pixel spans on its surface: the distance to the
+    point of the next pixel to the right or below, the smaller of the two, where the batch
+    holds those pixels' points (elsewhere, at silhouettes and in sparse batches, the
+    batch's median footprint)."""
+    n = p.shape[0]
+    if n == 0:
+        return np.zeros(0)
+    pixel = np.asarray(pixel, np.int64)
+    at = np.full(int(pixel.max()) + width + 2, -1, np.int64)
+    at[pixel] = np.arange(n)
+    best = np.full(n, np.inf)
+    for step, ok in ((1, (pixel % width) != width - 1), (width, np.ones(n, bool))):
+        j = at[pixel + step]
+        has = ok & (j >= 0)
+        d = np.full(n, np.inf)
+        d[has] = np.linalg.norm(p[has] - p[j[has]], axis=1)
+        best = np.minimum(best, d)
+    good = np.isfinite(best) & (best > 0)
+    fill = float(np.median(best[good])) if good.any() else 1.0
+    return np.where(good, best, fill)
 
 
 def _octahedral_bucket(n: np.ndarray, res: int) -> np.ndarray:
@@ -159,21 +228,30 @@ def material_ids(si) -> np.ndarray:
 
 
 def cluster_keys(pts: ShadingPoints, grid: Grid, opts: SpatialOptions,
-                 p: np.ndarray | None = None, n: np.ndarray | None = None) -> np.ndarray:
+                 p: np.ndarray | None = None, n: np.ndarray | None = None,
+                 level: np.ndarray | None = None) -> np.ndarray:
     """Sort key per point: (cell, material, normal bucket) packed in an int64 each
-    (``p``, ``n``: the points' host positions and normals, if already copied)."""
+    (``p``, ``n``: the points' host positions and normals, if already copied; ``level``:
+    each point's cell level, :meth:`Grid.cell_index`)."""
     p = host3(pts.si.p) if p is None else p
     n = host3(pts.si.sh_frame.n) if n is None else n
     res = max(1, int(round(120.0 / opts.normal_cone_deg)))
-    cell = grid.cell_index(p)
+    cell = grid.cell_index(p, level)
     return np.stack([cell, material_ids(pts.si), _octahedral_bucket(n, res)], axis=1)
 
 
-def cluster_points(pts: ShadingPoints, grid: Grid, opts: SpatialOptions) -> Clusters:
-    """Group points by cell, material and normal; pick representatives (see module doc)."""
+def cluster_points(pts: ShadingPoints, grid: Grid, opts: SpatialOptions,
+                   width: int | None = None) -> Clusters:
+    """Group points by cell, material and normal; pick representatives (see module doc).
+    ``width``: the image's, to size each point's cell by its pixel footprint (otherwise
+    every cell is the grid's)."""
     p = host3(pts.si.p)
     n = host3(pts.si.sh_frame.n)
-    keys = cluster_keys(pts, grid, opts, p, n)
+    level = None
+    if width is not None:
+        level = np.minimum(grid.levels(FOOTPRINT_CELL * opts.grid_density
+                                       * footprints(p, np.asarray(pts.pixel), width)), 0)
+    keys = cluster_keys(pts, grid, opts, p, n, level)
     # one int64 per point (cell, material rank, bucket): a 1-D unique is much faster
     _, mat = np.unique(keys[:, 1], return_inverse=True)
     packed = (keys[:, 0] * (int(mat.max(initial=0)) + 1) + mat.reshape(-1)) \
@@ -280,7 +358,8 @@ class SpatialCoherence(CoherenceStrategy):
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int, estimator=None,
-                 image_blocks: tuple[int, int] | None = None, key: tuple = (0, 0)):
+                 image_blocks: tuple[int, int] | None = None, key: tuple = (0, 0),
+                 width: int | None = None):
         super().__init__(search, estimator, key)
         #: (image width, block edge): cluster by image block instead of by grid cell (the
         #: stochastic estimator's image-space baseline, coherence "sharing")
@@ -290,12 +369,11 @@ class SpatialCoherence(CoherenceStrategy):
         # is: any cut is an unbiased stratification, the search runs once per cluster)
         self.opts = opts
         self.batch_points = batch_points
-        bbox = scene.bbox()
-        lo = np.array([bbox.min[i] for i in range(3)], np.float64)
-        hi = np.array([bbox.max[i] for i in range(3)], np.float64)
         self.k = opts.grid_k or Grid.default_k(n_covered, opts.grid_density)
-        self.grid = Grid.over(lo, hi, self.k)
-        self.stats = {"grid_k": self.k, "grid_dims": [int(d) for d in self.grid.dims],
+        self.grid = None   # over the shading points of each camera pass (:meth:`_order`)
+        #: the image width: cells sized by the points' pixel footprints (``grid_k`` not given)
+        self.width = None if opts.grid_k else width
+        self.stats = {"grid_k": self.k, "grid_dims": [],
                       "clusters": 0, "singletons": 0, "clustered_points": 0,
                       "rep_nodes": 0, "rep_rays": 0, "member_nodes": 0, "member_rays": 0,
                       "singleton_nodes": 0, "singleton_rays": 0,
@@ -323,8 +401,12 @@ class SpatialCoherence(CoherenceStrategy):
         s, st = self.search, self.stats
         dr.sync_thread()
         t0 = time.perf_counter()
-        cl = cluster_points(pts, self.grid, self.opts) if self.image_blocks is None \
-            else block_clusters(pts, *self.image_blocks)
+        if self.image_blocks is None:
+            self.grid = Grid.over_points(host3(pts.si.p), self.k)
+            st["grid_dims"] = [int(d) for d in self.grid.dims]
+            cl = cluster_points(pts, self.grid, self.opts, self.width)
+        else:
+            cl = block_clusters(pts, *self.image_blocks)
         o = np.argsort(cl.cluster, kind="stable")
         sorted_pts = pts.take(u32(o))
         self._cluster = cl.cluster[o]            # cluster per sorted point

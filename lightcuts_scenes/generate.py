@@ -24,6 +24,8 @@ VERSION = 1
 #: scene name -> function returning {group: Mesh}; files are generated/<scene>_<group>.ply
 SCENES = {"room": room_meshes, "hall": hall_meshes, "bulbs": bulbs_meshes,
           "bulbs_mesh": bulbs_mesh_meshes}
+#: scene file -> the generated scene whose meshes it loads (when not its own name)
+USES = {"sky_dome": "room"}
 #: scene name -> function returning {file name: bytes}: the scene's generated files besides
 #: its meshes, written beside them (generated/<file name>) and stamped with them
 SCENE_FILES = {"bulbs": lambda: {"bulbs_lights.xml": bulbs_lights_xml().encode()}}
@@ -118,11 +120,12 @@ def ensure(names=None, force: bool = False, out_dir=None, verbose: bool = False)
 
 def ensure_for(xml_path) -> list[Path]:
     """:func:`ensure` the meshes a scene file needs: ``room.xml`` -> room, ``hall.xml`` ->
-    hall, ``bulbs.xml``, ``bulbs_mesh.xml`` (in ``generated/`` beside the XML); [] for any
-    other scene."""
+    hall, ``bulbs.xml``, ``bulbs_mesh.xml``, ``sky_dome.xml`` -> room (:data:`USES`), in
+    ``generated/`` beside the XML; [] for any other scene."""
     p = Path(xml_path).resolve()
-    if p.stem in SCENES:
-        return ensure([p.stem], out_dir=p.parent / "generated")
+    name = USES.get(p.stem, p.stem)
+    if name in SCENES:
+        return ensure([name], out_dir=p.parent / "generated")
     return []
 
 

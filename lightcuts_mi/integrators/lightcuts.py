@@ -292,7 +292,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])) \
                 if cam.points else np.zeros(0)
             self.strategy = SpatialCoherence(self.search, scene, self.spatial, covered.size,
-                                             batch, sampler, key=key)
+                                             batch, sampler, key=key, width=cam.width)
         elif self.coherence in ("reconstruction", "sharing"):
             cls = ReconstructionCoherence if self.coherence == "reconstruction" \
                 else CutSharingCoherence
