@@ -82,3 +82,15 @@ def index_range(start: int, n: int) -> "mi.UInt32":
     if n <= 0:
         return dr.zeros(mi.UInt32, 0)
     return dr.arange(mi.UInt32, n) + dr.opaque(mi.UInt32, start)
+
+
+def mean_rgb(c):
+    """The mean of a colour's three channels (errors and totals of the cut search compare
+    on it)."""
+    return (c[0] + c[1] + c[2]) * (1.0 / 3.0)
+
+
+def scatter_add3(target, value: "mi.Color3f", index) -> None:
+    """target[index] += value per channel (``target``: a float32 or float64 colour)."""
+    for c in range(3):
+        scatter_add(target[c], value[c], index)

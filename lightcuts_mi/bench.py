@@ -49,6 +49,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .coherence import MODES
+
 __all__ = ["BenchConfig", "Job", "preset", "PRESETS", "default_scene", "light_scene_paths",
            "ensure_scene", "sweep_vpl_params", "vpl_params", "shadow_ray_cost", "rel_errors",
            "brute_force_subset", "reference_at", "plan", "run_modes", "run_sweeps",
@@ -61,7 +63,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES_DIR = os.path.join(ROOT, "scenes")
 
 DEFAULT_RESOLUTIONS = ((1024, 768), (640, 480), (320, 240), (160, 120), (128, 96))
-RESOLUTION_MODES = ("none", "reconstruction", "sharing", "spatial")
+RESOLUTION_MODES = tuple(sorted(MODES))
 LIGHTS_MODES = ("none", "spatial")
 LIGHT_SHAPES = ("disk", "cylinder", "sphere")
 #: VPL parameters a sweep passes to the integrators (the scene's own values are kept)
@@ -110,14 +112,14 @@ class BenchConfig:
 
     def validate(self) -> "BenchConfig":
         """Raise ValueError naming a bad setting (modes are checked against the integrator)."""
-        from .integrators.lightcuts import ACCEPTED_COHERENCE
+        from .coherence import MODES
 
         for name in ("modes", "lights_modes"):
             ms = list(getattr(self, name))
-            bad = [m for m in ms if m not in ACCEPTED_COHERENCE]
+            bad = [m for m in ms if m not in MODES]
             if bad or not ms:
                 raise ValueError(f"{name}: unknown coherence mode(s) {', '.join(bad) or '(none)'}; "
-                                 f"accepted: {', '.join(ACCEPTED_COHERENCE)}")
+                                 f"accepted: {', '.join(MODES)}")
         for name in ("resolutions", "lights_resolutions"):
             for r in getattr(self, name):
                 if len(r) != 2 or min(r) <= 0:

@@ -34,7 +34,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import concat, from_numpy, index_range, scatter, scatter_add, u32, vec3
+from .arrays import (concat, from_numpy, index_range, mean_rgb, scatter, scatter_add,
+                     scatter_add3, u32, vec3)
 from .bounds import box_cos_bound, cos_cone_box, g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import RayClock, ShadingPoints, exact_sum, light_terms, occluded
@@ -125,11 +126,7 @@ class CutResult:
 
     def radiance_mean(self) -> "mi.Float":
         """The per-point total the threshold is relative to (mean of RGB)."""
-        return _mean(self.radiance)
-
-
-def _mean(c):
-    return (c[0] + c[1] + c[2]) * (1.0 / 3.0)
+        return mean_rgb(self.radiance)
 
 
 #: what a search counts: nodes evaluated (a representative's M G V and the bound), shadow
@@ -247,7 +244,7 @@ class CutSearch:
         m_up = self._m_up(tree, pdata, point, x, bmin, bmax)
         I = dr.gather(mi.Color3f, tree.intensity, node)
         leaf = node < tree.n_lights
-        err = dr.select(leaf | ~(_mean(I) > 0), 0.0, _mean(mi.Color3f(m_up) * I) * g_up)
+        err = dr.select(leaf | ~(mean_rgb(I) > 0), 0.0, mean_rgb(mi.Color3f(m_up) * I) * g_up)
         return dr.select(dr.isnan(err), dr.inf, err)
 
     @staticmethod
@@ -290,8 +287,8 @@ class CutSearch:
                 g *= cos_cone_box(box_cos_bound(xv - bmax, xv - bmin, axis), cos_half)
             g = dr.minimum(g, clamp)
         I = dr.gather(mi.Color3f, tree.intensity, node)
-        m = _mean(self._m_up(tree, pdata, point, x, bmin, bmax) * I)
-        m = dr.select(dr.isfinite(m), m, _mean(I))
+        m = mean_rgb(self._m_up(tree, pdata, point, x, bmin, bmax) * I)
+        m = dr.select(dr.isfinite(m), m, mean_rgb(I))
         return dr.select(dr.isfinite(g), m * g, 0.0)
 
     def evaluate(self, tree: DeviceTree, pts: ShadingPoints, pdata: dict, point, node,
@@ -349,7 +346,7 @@ class CutSearch:
         by ``error_bound="total"``, see :meth:`search`)."""
         # (a total of ~0 can come out a hair below 0 in floating point: a negative cutoff
         # would make the leaves, whose bound is 0, candidates for refinement)
-        return eps * dr.maximum(mi.Float(_mean(total)), 0.0) * scale
+        return eps * dr.maximum(mi.Float(mean_rgb(total)), 0.0) * scale
 
     # ---------------------------------------------------------------- search
     def search(self, pts: ShadingPoints, start: dict | None = None, keep_cuts: bool = False,
@@ -416,12 +413,12 @@ class CutSearch:
             if settles:
                 scatter_add(nodes, one, point)
                 if debit is not None:   # (settle reads the totals without the parent)
-                    _add3(total, -debit, point)
+                    scatter_add3(total, -debit, point)
                     scatter_add(size, one, point, left)
                     debit = None
                 final, est = policy.settle(kind, pts, pdata, point, node, state,
-                                           mi.Float(_mean(total)))
-                _add3(total, est, point)
+                                           mi.Float(mean_rgb(total)))
+                scatter_add3(total, est, point)
                 keep = dr.compress(~final)
                 if dr.width(keep) == 0:
                     return None
@@ -435,7 +432,7 @@ class CutSearch:
             counters["nodes_evaluated"] += e.count
             if not settles:
                 scatter_add(nodes, one, e.point)
-            _add3(total, e.est if debit is None else e.est - debit, e.point)
+            scatter_add3(total, e.est if debit is None else e.est - debit, e.point)
             if debit is not None:
                 scatter_add(size, one, e.point, left)
             scatter_add(rays, traced, e.point)
@@ -538,7 +535,7 @@ class CutSearch:
             # parts of earlier rounds passed against the totals then, so only their points
             # whose total has fallen since can fail. Failing entries go back to the
             # frontier and are marked refined in place (err < 0).
-            tot = mi.Float(_mean(total))
+            tot = mi.Float(mean_rgb(total))
             fell = tot < checked
             if self.error_bound == "total":
                 # the sum of the bounds above eps * total: a lower node threshold for the
@@ -646,12 +643,6 @@ def unpad(n: int, *accumulators) -> tuple:
     out = tuple(single.get(type(a), type(a))(dr.gather(type(a), a, first)) for a in accumulators)
     dr.eval(*out)
     return out
-
-
-def _add3(target, value: "mi.Color3f", index) -> None:
-    """target[index] += value per channel (``target``: a float32 or float64 colour)."""
-    for c in range(3):
-        scatter_add(target[c], value[c], index)
 
 
 def _bound_sum(frozen: dict, width: int) -> "mi.Float64":

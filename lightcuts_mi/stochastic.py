@@ -54,8 +54,7 @@ import mitsuba as mi
 
 import numpy as np
 
-from .arrays import from_numpy, scatter_add, u32, vec3
-from .cutsearch import _add3
+from .arrays import from_numpy, scatter_add, scatter_add3, u32, vec3
 from .shading import ShadingPoints, light_terms, occluded
 from .vpls import SOURCE_DIRECT, PointLights, SceneEmitters
 
@@ -238,7 +237,7 @@ class StochasticEstimator:
                      for k, t in self.search.trees.items()}
             L, r, _, nxt2 = self.vertex(vpts, roots, vkey, None,
                                         continue_path=self._lit(depth + 1))
-            _add3(total, beta * L, origin)
+            scatter_add3(total, beta * L, origin)
             scatter_add(rays, r, origin)
             dr.eval(total, rays)
             if nxt2 is not None:   # (throughputs from the camera points)
@@ -297,7 +296,7 @@ class StochasticEstimator:
                     ray = dr.select(standin, ray_e, ray)
                     active = dr.select(standin, active_e, active)
             visible = active & ~occluded(self.scene, ray, active, s.ray_clock)
-            _add3(total, dr.select(visible, L, 0.0), point)
+            scatter_add3(total, dr.select(visible, L, 0.0), point)
             scatter_add(rays, mi.UInt32(active), point)
             scatter_add(size, 1, point)
             dr.eval(total, rays, size)

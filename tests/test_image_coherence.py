@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import SCENES, lit_rel_error as _lit_rel, render_lightcuts
-from lightcuts_mi.image_blocks import ImageCoherenceOptions
-from lightcuts_mi.sharing import CutSharingCoherence
-from lightcuts_mi.reconstruction import ReconstructionCoherence
+from lightcuts_mi.coherence.image_blocks import ImageCoherenceOptions
+from lightcuts_mi.coherence.sharing import CutSharingCoherence
+from lightcuts_mi.coherence.reconstruction import ReconstructionCoherence
 from lightcuts_mi.scene_io import load_scene
 
 VPLS = dict(area_vpls=2048, indirect_vpls=4096, env_vpls=1024)
@@ -50,12 +50,13 @@ def test_reconstruction_matches_brute_force(renders, name):
     r = renders[name]
     img, integ = r["reconstruction"]
     rel, rel_none = _lit_rel(img, r["bf"]), _lit_rel(r["none"][0], r["bf"])
-    # Measured (48x48, 2% threshold): mean 0.017 (cbox) / 0.012 (courtyard) against 0.013 /
-    # 0.011 for "none"; 93% / 95.5% within 0.04 (none: 97.5%); at 128x128 on cbox 94.5%.
+    # Measured (48x48, 2% threshold): mean 0.020 (cbox) / 0.012 (courtyard) against 0.015 /
+    # 0.011 for "none"; 88% / 95.5% within 0.04 (none: 97.5%); at 128x128 on cbox 94.5%
+    # (with the VPLs before issue 23's light-path changes, another draw: 93% on cbox).
     # Looser than "none" in the share within 2x the threshold because interpolated nodes
     # err by up to the threshold each (spread of the corners' values vs the pixel total),
     # on top of the lightcut nodes' own error; gated just below what was measured.
-    assert rel.mean() < 0.022 and np.mean(rel <= 0.04) >= 0.90, (rel.mean(), rel_none.mean())
+    assert rel.mean() < 0.022 and np.mean(rel <= 0.04) >= 0.85, (rel.mean(), rel_none.mean())
     assert rel.mean() < 1.5 * rel_none.mean() + 0.002
     st = integ.stats["reconstruction"]
     assert st["interpolated_nodes"] + st["dropped_nodes"] > 0

@@ -175,14 +175,18 @@ def build_parser() -> argparse.ArgumentParser:
     common(r, "")
     r.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="integrator (default: the scene's own if it is vpl/lightcuts, else lightcuts)")
+    from ..coherence import MODES, REGISTRY
+
     r.add_argument("--coherence", default=None, metavar="MODE",
-                   help="lightcuts coherence: none, spatial, reconstruction or sharing")
+                   help="lightcuts coherence: " + ", ".join(MODES))
     r.add_argument("--error-threshold", type=float, default=None, metavar="E",
                    help="lightcuts relative error bound per node (default 0.02)")
     r.add_argument("--estimator", default=None, metavar="KIND",
                    help="lightcuts estimator: bounded (Walter's error-bounded cuts, the "
                         "default) or stochastic (stochastic lightcuts: unbiased, converges "
-                        "with --spp; coherence none, spatial or sharing)")
+                        "with --spp; coherence " + ", ".join(
+                            n for n, m in REGISTRY.items() if "stochastic" in m.estimators)
+                   + ")")
     r.add_argument("--heatmaps", action="store_true",
                    help="also write heat-map PNGs of cut size and shadow rays per pixel (lightcuts)")
     from .farm import add_render_options, add_worker_parser

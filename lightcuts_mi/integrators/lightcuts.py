@@ -32,64 +32,28 @@ import mitsuba as mi
 import numpy as np
 
 from ..bounds import build_material_table
-from ..coherence import MODES as COHERENCE_MODES
-from ..coherence import SpatialCoherence, SpatialOptions
+from .. import coherence
+from ..coherence import ImageCoherenceOptions, SpatialOptions
+from ..coherence.base import PassContext
 from ..cutsearch import CutSearch, DeviceTree, fold, new_counters
-from ..image_blocks import ImageCoherenceOptions
-from ..reconstruction import ReconstructionCoherence
-from ..sharing import CutSharingCoherence
 from ..lighttree import build_light_tree, widen_leaves
 from ..shading import RayClock, ShadingPoints
 from ..stochastic import ENV_LEAVES, NO_LEAF, StochasticEstimator, emitter_boxes, emitter_lights
-from ..strategy import CoherenceStrategy
 from ..arrays import u32
 from ..vpls import SOURCE_DIRECT, VPLSet
 from ..props import Param, Schema
 from ..vpls import VPL_PARAMS
 from .base import RENDER_PARAMS, ManyLightIntegrator
 
-ACCEPTED_COHERENCE = tuple(COHERENCE_MODES) + ("reconstruction", "sharing")
 ESTIMATORS = ("bounded", "stochastic")
 
-_SO, _IO = SpatialOptions(), ImageCoherenceOptions()     # (their defaults)
-#: XML name -> SpatialOptions field
-_SPATIAL = {"grid_k": "grid_k", "grid_density": "grid_density",
-            "normal_cone_deg": "normal_cone_deg", "adjust_visibility": "adjust_visibility",
-            "adjust_geometry": "adjust_geometry", "common_cut_relax": "common_cut_relax",
-            "coarsen_start_cuts": "coarsen"}
-_IMAGE = ("block_size", "min_block", "normal_deg")
 #: default max_cut_size per error_bound: the sum of bounds takes larger cuts (measured:
 #: ~2700 nodes on Veach's scene with 9K VPLs, where 1000 left 96% of the points capped)
 MAX_CUT = {"node": 1000, "total": 4000}
 
 SCHEMA = Schema(
-    Param("coherence", str, "none", "``none``: original lightcuts, every cut searched from "
-          "the tree roots; ``spatial``: grid-clustered common cuts "
-          "(:mod:`lightcuts_mi.coherence`); ``reconstruction``: Walter 2005 reconstruction "
-          "cuts (:mod:`lightcuts_mi.reconstruction`), ``sharing``: image-space cut sharing "
-          "(:mod:`lightcuts_mi.sharing`)",
-          choices=ACCEPTED_COHERENCE),
-    Param("grid_k", int, _SO.grid_k, "spatial: cells along the scene box's longest side; 0: "
-          "``ceil(sqrt(n) / grid_density)`` with n the pixels covered by the scene"),
-    Param("grid_density", float, _SO.grid_density, "spatial: pixels per cell edge in the "
-          "default ``grid_k``"),
-    Param("normal_cone_deg", float, _SO.normal_cone_deg, "spatial: largest angle between a "
-          "member's normal and its representative's"),
-    Param("adjust_visibility", bool, _SO.adjust_visibility, "spatial: a light seen by the "
-          "cluster's farthest member counts as visible for the representative's common cut"),
-    Param("adjust_geometry", bool, _SO.adjust_geometry, "spatial: the common cut's G_up "
-          "distance term from the cell's farthest corner"),
-    Param("common_cut_relax", float, _SO.common_cut_relax, "spatial: the common cut is "
-          "searched with ``common_cut_relax * error_threshold``"),
-    Param("coarsen_start_cuts", bool, _SO.coarsen, "spatial: before tracing any ray, a "
-          "member replaces two sibling nodes of its start cut by their parent where the "
-          "parent's bound at the member meets the threshold (of the representative's total)"),
-    Param("block_size", int, _IO.block_size, "reconstruction, sharing: largest image block "
-          "edge (pixels); ``min_block`` times a power of two"),
-    Param("min_block", int, _IO.min_block, "reconstruction, sharing: smallest block edge of "
-          "the quadtree subdivision"),
-    Param("normal_deg", float, _IO.normal_deg, "reconstruction: largest angle between a "
-          "block's corner normals"),
+    Param("coherence", str, "none", coherence.doc(), choices=coherence.MODES),
+    coherence.PARAMS,
     Param("error_threshold", float, 0.02, "relative error bound per node (Walter's 2%); 0 "
           "gives the exact VPL sum", minimum=0.0),
     Param("error_bound", str, "node", "``node``: Walter's rule, every node's bound within "
@@ -171,10 +135,6 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.error_threshold = v["error_threshold"]
         self.error_bound = v["error_bound"]
         self.max_cut_size = v["max_cut_size"]
-        if self.error_bound == "total" and self.coherence == "reconstruction":
-            raise ValueError("parameter 'error_bound': 'total' is not available with "
-                             "coherence='reconstruction' (its interpolated nodes have no "
-                             "bound); use coherence none, spatial or sharing")
         self.keep_aovs = v["aovs"]
         self.estimator = v["estimator"]
         self.cut_size = v["cut_size"]
@@ -193,14 +153,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                  "indirect='vpls'")
         self.time_rays = v["time_rays"]
         self._ray_clock = None     #: a RayClock per render with time_rays (begin_render)
-        if self.estimator == "stochastic" and self.coherence not in ("none", "spatial",
-                                                                     "sharing"):
-            raise ValueError(f"parameter 'coherence': {self.coherence!r} is not available with "
-                             "estimator='stochastic'; accepted: none, spatial, sharing")
-        self.spatial = SpatialOptions(**{f: v[name] for name, f in _SPATIAL.items()})
-        self.spatial.validate()
-        self.image = ImageCoherenceOptions(**{f: v[f] for f in _IMAGE})
-        self.image.validate()
+        #: the coherence mode (checked against the estimator and the error bound)
+        self.mode = coherence.mode(self.coherence, self.estimator, self.error_bound)
+        self.spatial = SpatialOptions.from_values(v)
+        self.image = ImageCoherenceOptions.from_values(v)
         self.trees: dict = {}
         self.standins: dict = {}   #: kind -> each light's share of the emitter it stands for
         self._materials = None     #: (id(scene), material table) of the last scene
@@ -283,22 +239,11 @@ class LightcutsIntegrator(ManyLightIntegrator):
         # group's first pass plus the point's sample: see StochasticEstimator.estimate)
         key = ((int(self._render_seed) * 0x9E3779B1) & 0xFFFFFFFF, int(self._group_start))
         batch = self.points_per_batch(vpls)
-        if sampler is not None and self.coherence == "sharing":
-            # image blocks of block_size pixels share their centre point's cut
-            self.strategy = SpatialCoherence(self.search, scene, self.spatial, 0, batch, sampler,
-                                             image_blocks=(cam.width, self.image.block_size),
-                                             key=key)
-        elif self.coherence == "spatial":
-            covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])) \
-                if cam.points else np.zeros(0)
-            self.strategy = SpatialCoherence(self.search, scene, self.spatial, covered.size,
-                                             batch, sampler, key=key, width=cam.width)
-        elif self.coherence in ("reconstruction", "sharing"):
-            cls = ReconstructionCoherence if self.coherence == "reconstruction" \
-                else CutSharingCoherence
-            self.strategy = cls(self.search, scene, self.image, cam.width, cam.height, batch)
-        else:
-            self.strategy = CoherenceStrategy(self.search, sampler, key)
+        covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])).size \
+            if cam.points else 0
+        ctx = PassContext(self.search, scene, sampler, key, batch, cam.width, cam.height,
+                          covered, self.spatial, self.image)
+        self.strategy = self.mode.strategy(self.estimator, ctx)
 
     def begin_render(self, width: int, height: int, spp: int) -> None:
         self._cut_sum = 0

@@ -1,5 +1,5 @@
-"""Image blocks: what the image-space coherence baselines share (:mod:`lightcuts_mi.sharing`,
-:mod:`lightcuts_mi.reconstruction`).
+"""Image blocks: what the image-space coherence baselines share (:mod:`lightcuts_mi.coherence.sharing`,
+:mod:`lightcuts_mi.coherence.reconstruction`).
 
 Both work on the first-hit shading points of a camera pass (spp = 1 semantics: the first
 point of each pixel in the first point list; other points, e.g. the delta-split lists or
@@ -20,44 +20,21 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import from_numpy, host3, scatter, u32
-from .cutsearch import CutResult, CutSearch
-from .shading import ShadingPoints
-from .strategy import CoherenceStrategy
-from .vpls import geometry
+from ..arrays import from_numpy, host3, scatter, u32
+from ..cutsearch import CutResult, CutSearch
+from ..shading import ShadingPoints
+from .options import ImageCoherenceOptions
+from .base import CoherenceStrategy, PassContext
+from ..vpls import geometry
 
 
 _ROLE_FALLBACK, _ROLE_CORNER, _ROLE_INTERIOR = 0, 1, 2
 
 
-@dataclass
-class ImageCoherenceOptions:
-    block_size: int = 8       #: largest block edge (pixels)
-    min_block: int = 2        #: smallest block edge; block_size = min_block * 2^k
-    normal_deg: float = 30.0  #: reconstruction: largest angle between corner normals
-
-    def validate(self) -> None:
-        if not isinstance(self.block_size, (int, np.integer)) or self.block_size < 1:
-            raise ValueError(f"parameter 'block_size' must be an int >= 1 (got {self.block_size!r})")
-        if not isinstance(self.min_block, (int, np.integer)) or self.min_block < 1:
-            raise ValueError(f"parameter 'min_block' must be an int >= 1 (got {self.min_block!r})")
-        r = self.block_size // self.min_block
-        if self.block_size % self.min_block or r & (r - 1):
-            raise ValueError(f"parameter 'block_size' ({self.block_size}) must be 'min_block' "
-                             f"({self.min_block}) times a power of two")
-        if not 0 < self.normal_deg <= 180:
-            raise ValueError(f"parameter 'normal_deg' must be in (0, 180] (got {self.normal_deg})")
-
-    def sizes(self) -> list:
-        out, s = [], self.block_size
-        while s >= self.min_block:
-            out.append(s)
-            s //= 2
-        return out
 
 
 @dataclass
-class _Leaves:
+class Leaves:
     """Leaf blocks of the quadtree (host arrays)."""
 
     x0: np.ndarray
@@ -70,8 +47,12 @@ class _Leaves:
     pixel_leaf: np.ndarray  #: per pixel, its leaf block
 
 
-class _ImageCoherence(CoherenceStrategy):
+class ImageCoherence(CoherenceStrategy):
     """Shared machinery: primary points, quadtree blocks, corner cuts, batching."""
+
+    @classmethod
+    def for_pass(cls, ctx: PassContext) -> "ImageCoherence":
+        return cls(ctx.search, ctx.scene, ctx.image, ctx.width, ctx.height, ctx.batch_points)
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
                  height: int, batch_points: int):
@@ -140,7 +121,7 @@ class _ImageCoherence(CoherenceStrategy):
     def _block_test(self, level: int, corners: np.ndarray, ctx) -> np.ndarray:
         raise NotImplementedError
 
-    def _build_blocks(self, ctx) -> _Leaves:
+    def _build_blocks(self, ctx) -> Leaves:
         W, H = self.W, self.H
         sizes = self.opts.sizes()
         s0 = sizes[0]
@@ -174,7 +155,7 @@ class _ImageCoherence(CoherenceStrategy):
         pixel_leaf = np.full(W * H, -1, np.int64)
         for s, grid in grids:
             pixel_leaf = np.maximum(pixel_leaf, grid[py // s, px // s])
-        lv = _Leaves(cat["x0"], cat["y0"], cat["x1"], cat["y1"], cat["size"],
+        lv = Leaves(cat["x0"], cat["y0"], cat["x1"], cat["y1"], cat["size"],
                      cat["corners"].reshape(-1, 4), cat["ok"], pixel_leaf)
         st = self.stats
         st["blocks"] += int(lv.ok.size)
@@ -234,10 +215,10 @@ class _ImageCoherence(CoherenceStrategy):
     def _finish_corners(self, pts, pix2pt, leaves, ctx):
         pass
 
-    def _usable(self, leaves: _Leaves) -> np.ndarray:
+    def _usable(self, leaves: Leaves) -> np.ndarray:
         return leaves.ok
 
-    def _prepare(self, leaves: _Leaves) -> None:
+    def _prepare(self, leaves: Leaves) -> None:
         pass
 
     def _shade(self, pts: ShadingPoints) -> CutResult:
@@ -289,7 +270,7 @@ class _ImageCoherence(CoherenceStrategy):
         raise NotImplementedError
 
 
-def _uniq(x: np.ndarray, counts: bool = False):
+def unique_rows(x: np.ndarray, counts: bool = False):
     """Sorted unique values (sort based: faster here than numpy's hash unique)."""
     x = np.sort(x)
     first = np.ones(x.size, bool)
@@ -300,7 +281,7 @@ def _uniq(x: np.ndarray, counts: bool = False):
     return x[start], np.diff(np.append(start, x.size))
 
 
-def _member(a: np.ndarray, sorted_b: np.ndarray) -> np.ndarray:
+def block_member(a: np.ndarray, sorted_b: np.ndarray) -> np.ndarray:
     """``a in sorted_b`` element-wise (``sorted_b`` sorted)."""
     if sorted_b.size == 0:
         return np.zeros(a.shape, bool)
@@ -308,20 +289,20 @@ def _member(a: np.ndarray, sorted_b: np.ndarray) -> np.ndarray:
     return sorted_b[i] == a
 
 
-def _upper_trees(host, corner: np.ndarray, node: np.ndarray):
+def upper_trees(host, corner: np.ndarray, node: np.ndarray):
     """Keys ``corner * M + node`` (sorted, unique) of every corner's cut nodes and their
     ancestors (climbed one depth at a time), and the mask of the cut nodes among them."""
     M = 2 * host.n_lights - 1
-    cut_keys = _uniq(corner * M + node)
+    cut_keys = unique_rows(corner * M + node)
     depth = host.depth.astype(np.int64)
     parent = host.parent.astype(np.int64)
     kd = depth[cut_keys % M]
     have, carry = [], np.zeros(0, np.int64)
     for d in range(int(kd.max()) if kd.size else 0, -1, -1):
-        level = _uniq(np.concatenate([cut_keys[kd == d], carry]))
+        level = unique_rows(np.concatenate([cut_keys[kd == d], carry]))
         have.append(level)
         c, n = np.divmod(level, M)
         p = parent[n]
         carry = c[p >= 0] * M + p[p >= 0]
-    keys = _uniq(np.concatenate(have)) if have else cut_keys
-    return keys, _member(keys, cut_keys), M
+    keys = unique_rows(np.concatenate(have)) if have else cut_keys
+    return keys, block_member(keys, cut_keys), M

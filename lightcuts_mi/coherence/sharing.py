@@ -1,5 +1,5 @@
 """Image-space cut sharing (``coherence="sharing"``, "Bodt 2008" in the sketch), on the
-image blocks of :mod:`lightcuts_mi.image_blocks`.
+image blocks of :mod:`lightcuts_mi.coherence.image_blocks`.
 
 A block is subdivided while its four corner radiances do not agree, i.e. while
 ``max - min > error_threshold * mean`` (mean RGB of the corners' lightcut radiance),
@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arrays import u32
-from .cutsearch import CutSearch
-from .image_blocks import ImageCoherenceOptions, _ImageCoherence, _Leaves, _member, _uniq, _upper_trees
+from ..arrays import u32
+from ..cutsearch import CutSearch
+from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, block_member, unique_rows, upper_trees
 
 
-class CutSharingCoherence(_ImageCoherence):
+class CutSharingCoherence(ImageCoherence):
     """Image-space cut sharing (see the module docstring)."""
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
@@ -45,14 +45,14 @@ class CutSharingCoherence(_ImageCoherence):
     def _usable(self, leaves):
         return np.ones(leaves.ok.size, bool)
 
-    def _build_blocks(self, ctx) -> _Leaves:
+    def _build_blocks(self, ctx) -> Leaves:
         lv = super()._build_blocks(ctx)
         # a min_block block whose corners disagree still shares (not a fallback)
         self.stats["unresolved_min_blocks"] = self.stats.pop("fallback_blocks")
         self.stats["fallback_blocks"] = 0
         return lv
 
-    def _prepare(self, leaves: _Leaves) -> None:
+    def _prepare(self, leaves: Leaves) -> None:
         """The shared cut of every leaf block, as CSR arrays per kind."""
         B = leaves.ok.size
         cid = self._pix2corner[leaves.corners]            # (B, 4)
@@ -68,7 +68,7 @@ class CutSharingCoherence(_ImageCoherence):
         for kind, tree in self.search.trees.items():
             host = tree.host
             cp, nd, _, _, _ = self._corner_cuts(kind)
-            keys, _, M = _upper_trees(host, cp, nd)
+            keys, _, M = upper_trees(host, cp, nd)
             kc = keys // M
             o = np.argsort(kc, kind="stable")
             cnt = np.bincount(kc, minlength=self.n_corners)
@@ -79,11 +79,11 @@ class CutSharingCoherence(_ImageCoherence):
             seg = np.repeat(off[corners_of], c_len) + (np.arange(int(c_len.sum()))
                                                         - np.repeat(np.cumsum(c_len) - c_len, c_len))
             nodes = keys[o][seg] % M
-            bk, count = _uniq(rep_b * M + nodes, counts=True)
+            bk, count = unique_rows(rep_b * M + nodes, counts=True)
             inter = bk[count == nc[bk // M]]
             b_i, n_i = np.divmod(inter, M)
             left = host.left.astype(np.int64)[n_i]
-            has_child = (left >= 0) & _member(b_i * M + np.maximum(left, 0), inter)
+            has_child = (left >= 0) & block_member(b_i * M + np.maximum(left, 0), inter)
             b_cut, n_cut = b_i[~has_child], n_i[~has_child]
             csr_cnt = np.bincount(b_cut, minlength=B)
             self._shared[kind] = (np.concatenate([[0], np.cumsum(csr_cnt)]), n_cut)

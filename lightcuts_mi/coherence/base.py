@@ -19,11 +19,29 @@ cut.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import drjit as dr
 import mitsuba as mi
 
-from .cutsearch import CutResult, CutSearch, fold, new_counters
-from .shading import ShadingPoints
+from ..cutsearch import CutResult, CutSearch, fold, new_counters
+from ..shading import ShadingPoints
+
+
+@dataclass
+class PassContext:
+    """What a strategy of a camera pass is made from (:meth:`CoherenceStrategy.for_pass`)."""
+
+    search: CutSearch
+    scene: "mi.Scene"
+    estimator: object             #: None: bounded; else a StochasticEstimator
+    key: tuple                    #: the estimator's random key
+    batch_points: int             #: shading points per batch of searches
+    width: int                    #: the image (crop window) the pass covers
+    height: int
+    covered: int                  #: pixels that hold a shading point
+    spatial: object = None        #: SpatialOptions
+    image: object = None          #: ImageCoherenceOptions
 
 
 class CoherenceStrategy:
@@ -37,6 +55,11 @@ class CoherenceStrategy:
         self.counters = new_counters()   #: of every search this strategy ran
         self.stats = {}                  #: the strategy's own statistics
         self._pending = 0                #: points of the last order() not yet shaded
+
+    @classmethod
+    def for_pass(cls, ctx: PassContext) -> "CoherenceStrategy":
+        """The strategy of a camera pass."""
+        return cls(ctx.search, ctx.estimator, ctx.key)
 
     # ------------------------------------------------------------- protocol
     def order(self, pts: ShadingPoints) -> ShadingPoints:

@@ -1,5 +1,5 @@
 """Reconstruction cuts (Walter et al. 2005, §5; ``coherence="reconstruction"``), on the
-image blocks of :mod:`lightcuts_mi.image_blocks`.
+image blocks of :mod:`lightcuts_mi.coherence.image_blocks`.
 
 A block is subdivided while its corners differ in material (BSDF pointer), have
 normals more than ``normal_deg`` apart (any pair), or one of them misses the scene (no
@@ -67,11 +67,11 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .arrays import from_numpy, host3, u32, vec3
-from .cutsearch import CutSearch, SearchPolicy, _mean
-from .shading import ShadingPoints
-from .vpls import geometry
-from .image_blocks import ImageCoherenceOptions, _ImageCoherence, _Leaves, _upper_trees
+from ..arrays import from_numpy, host3, mean_rgb, u32, vec3
+from ..cutsearch import CutSearch, SearchPolicy
+from ..shading import ShadingPoints
+from ..vpls import geometry
+from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, upper_trees
 
 
 @dataclass
@@ -93,7 +93,7 @@ class _Records:
 
 
 def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
-    keys, is_cut, M = _upper_trees(host, cp, nd)
+    keys, is_cut, M = upper_trees(host, cp, nd)
     R = keys.size
     c, n = np.divmod(keys, M)
     acc = np.zeros((R, 3))
@@ -136,7 +136,7 @@ def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
     return M, act & (dr.max(M * G) > 0)
 
 
-class ReconstructionCoherence(_ImageCoherence):
+class ReconstructionCoherence(ImageCoherence):
     """Walter et al. 2005 reconstruction cuts (see the module docstring)."""
 
     allow_drop = True           #: False: never drop nodes (for tests / ablations)
@@ -167,7 +167,7 @@ class ReconstructionCoherence(_ImageCoherence):
         self._pts0, self._pix2pt = pts, pix2pt
         self._compute_corners(pts, pix2pt, leaves.corners[leaves.ok].ravel())
 
-    def _prepare(self, leaves: _Leaves) -> None:
+    def _prepare(self, leaves: Leaves) -> None:
         self._records = {}
         px = np.concatenate(self._c_pixel) if self._c_pixel else np.zeros(0, np.int64)
         self._corner_pts = self._pts0.take(u32(self._pix2pt[px])) if px.size else None
@@ -179,7 +179,7 @@ class ReconstructionCoherence(_ImageCoherence):
                 j = dr.gather(mi.UInt32, tree.rep, rec.node)
                 Mc, _ = _material_term(self._corner_pts, rec.corner, tree.lights, j)
                 rec.g_at = dr.select(Mc > 0, rec.est / Mc, 0.0)
-                rec.m_pos = _mean(Mc) > 0
+                rec.m_pos = mean_rgb(Mc) > 0
             else:
                 rec.g_at = dr.zeros(mi.Color3f, dr.width(rec.node))
                 rec.m_pos = dr.zeros(mi.Bool, dr.width(rec.node))
@@ -265,7 +265,7 @@ class ReconstructionPolicy(SearchPolicy):
             g = dr.select(b, dr.gather(mi.Float, rec.gv, r) * I,
                           dr.gather(mi.Color3f, rec.g_at, r, cand & ~b))
             vis_all &= b | dr.gather(mi.Bool, rec.m_pos, r, cand & ~b)
-            mv = _mean(M * g)
+            mv = mean_rgb(M * g)
             lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
             interp += dr.gather(mi.Float, self.wts[c], point) * g
         drop = cand & occ_all & at_below & self.allow_drop

@@ -72,36 +72,14 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .cutsearch import CutResult, CutSearch, SearchPolicy, over_cut
-from .arrays import from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
-from .bounds import dist2_to_box
-from .shading import ShadingPoints, light_terms, occluded
-from .strategy import CoherenceStrategy
+from ..cutsearch import CutResult, CutSearch, SearchPolicy, over_cut
+from ..arrays import from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
+from ..bounds import dist2_to_box
+from ..shading import ShadingPoints, light_terms, occluded
+from .options import SpatialOptions
+from .base import CoherenceStrategy, PassContext
 
-MODES = ("none", "spatial")
 
-
-@dataclass
-class SpatialOptions:
-    grid_k: int = 0               #: 0: derived from the covered pixels
-    grid_density: float = 8.0     #: pixels per cell edge in the default k
-    normal_cone_deg: float = 30.0
-    adjust_visibility: bool = False  #: slower on every scene tried (README: the adjustments)
-    adjust_geometry: bool = False
-    common_cut_relax: float = 1.0  #: threshold multiplier of the common-cut search
-    coarsen: bool = True           #: members merge start-cut siblings their bounds allow
-
-    def validate(self) -> None:
-        if self.grid_k < 0:
-            raise ValueError(f"parameter 'grid_k' must be >= 0 (got {self.grid_k})")
-        if not self.grid_density > 0:
-            raise ValueError(f"parameter 'grid_density' must be > 0 (got {self.grid_density})")
-        if not self.common_cut_relax >= 1.0:
-            raise ValueError("parameter 'common_cut_relax' must be >= 1 "
-                             f"(got {self.common_cut_relax})")
-        if not 0 < self.normal_cone_deg <= 180:
-            raise ValueError("parameter 'normal_cone_deg' must be in (0, 180] "
-                             f"(got {self.normal_cone_deg})")
 
 
 @dataclass
@@ -380,6 +358,18 @@ class SpatialCoherence(CoherenceStrategy):
                       "nodes_saved": 0, "over_cut_events": 0, "over_cut_nodes": 0,
                       "over_cut_sampled_points": 0, "coarsened_nodes": 0,
                       "time_common_cuts_s": 0.0}
+
+    @classmethod
+    def for_pass(cls, ctx: PassContext) -> "SpatialCoherence":
+        return cls(ctx.search, ctx.scene, ctx.spatial, ctx.covered, ctx.batch_points,
+                   ctx.estimator, key=ctx.key, width=ctx.width)
+
+    @classmethod
+    def for_blocks(cls, ctx: PassContext) -> "SpatialCoherence":
+        """Clusters of image blocks of ``block_size`` pixels that share their centre
+        point's cut (``sharing`` with the stochastic estimator)."""
+        return cls(ctx.search, ctx.scene, ctx.spatial, 0, ctx.batch_points, ctx.estimator,
+                   image_blocks=(ctx.width, ctx.image.block_size), key=ctx.key)
 
     @property
     def exact_common_cuts(self) -> bool:
