@@ -54,7 +54,7 @@ def run(args):
             warm = False
         times, stats = [], None
         lc.vpls(scene)  # VPLs and trees once: the timed renders re-use them
-        t_tree = lc._time_prep
+        t_tree = lc.light_times[1]
         for _ in range(args.repeats):
             lc.render(scene, sensor, seed=0, spp=1)
             times.append(lc.stats["time_total_s"])

@@ -332,12 +332,6 @@ def plan(cfg: BenchConfig, sweeps: Iterable[str] = ("resolution",),
     return jobs
 
 
-def _share_lights(src, dst) -> None:
-    """Let integrator ``dst`` use ``src``'s VPLs and light trees (same VPL parameters)."""
-    dst._vpl_cache = src._vpl_cache
-    dst.trees = src.trees
-    dst.materials = src.materials
-
 
 def _phases(stats: dict) -> dict:
     """The ``time_*`` entries of the statistics, nested dictionaries' too."""
@@ -370,9 +364,9 @@ def run_modes(job: Job, cfg: BenchConfig, tick: Callable[[str], None] | None = N
     integ = {m: make(m) for m in modes}
     base = integ[modes[0]]
     vpls = base.vpls(scene)
-    t_vpls, t_trees = base._time_gen, base._time_prep
+    t_vpls, t_trees = base.light_times
     for m in modes[1:]:
-        _share_lights(base, integ[m])
+        integ[m].share_vpls(base)
 
     for _ in range(cfg.warmup):
         for m in modes:
@@ -482,9 +476,9 @@ def real_scene_rows(name: str, res: tuple[int, int], modes=REAL_MODES, vpl: dict
     base = integ[modes[0][0]]
     base.vpls(scene)
     for m, _ in modes[1:]:
-        _share_lights(base, integ[m])
+        integ[m].share_vpls(base)
     bf_int = mi.load_dict({"type": "vpl", **vpl})
-    bf_int._vpl_cache = base._vpl_cache
+    bf_int.share_vpls(base)
     tick(f"{name} vpl")
     bf_int.render(scene, seed=0, spp=1)
     bf = np.array(bf_int.render(scene, seed=0, spp=1))
@@ -636,7 +630,7 @@ def _write_images(job, cfg, scene, base, make, ref, emitted_img, rows, tick, lab
         m = row["mode"]
         tick(f"{label} {m} images")
         it = make(m, aovs=True)
-        _share_lights(base, it)
+        it.share_vpls(base)
         img = np.array(it.render(scene, seed=0, spp=1))[..., :3]   # (the AOV channels follow)
         err = error_heatmap(img - emitted_img, ref)
         cut = it.aov_images["cut_size"].astype(np.float32)

@@ -36,7 +36,7 @@ import numpy as np
 
 from .arrays import (concat, from_numpy, index_range, mean_rgb, scatter, scatter_add,
                      scatter_add3, u32, vec3)
-from .bounds import box_cos_bound, cos_cone_box, g_upper, has_glossy, m_upper, point_material
+from .bounds import g_upper, has_glossy, m_upper, point_material
 from .lighttree import LightTree
 from .shading import RayClock, ShadingPoints, exact_sum, light_terms, occluded
 from .vpls import PointLights
@@ -237,25 +237,25 @@ class CutSearch:
               policy: SearchPolicy | None = None) -> "mi.Float":
         """Error bound ``M_up G_up I`` (mean RGB) of the entries (point, node); 0 for leaves
         (``policy``: its :meth:`SearchPolicy.g_upper` if it adjusts the bound)."""
-        x, bmin, bmax, axis, cos_half, clamp = self._node(tree, pdata, point, node)
+        x, bmin, bmax, axis, cos_half, clamp = self.node_data(tree, pdata, point, node)
         g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
         if policy is not None and policy.adjusts_bound:
             g_up = policy.g_upper(tree.kind, point, x, bmin, bmax, g_up)
-        m_up = self._m_up(tree, pdata, point, x, bmin, bmax)
+        m_up = self.m_up(tree, pdata, point, x, bmin, bmax)
         I = dr.gather(mi.Color3f, tree.intensity, node)
         leaf = node < tree.n_lights
         err = dr.select(leaf | ~(mean_rgb(I) > 0), 0.0, mean_rgb(mi.Color3f(m_up) * I) * g_up)
         return dr.select(dr.isnan(err), dr.inf, err)
 
     @staticmethod
-    def _node(tree: DeviceTree, pdata: dict, point, node) -> tuple:
+    def node_data(tree: DeviceTree, pdata: dict, point, node) -> tuple:
         """The point's position and the node's box, cone and clamp, per entry."""
         return (dr.gather(mi.Point3f, pdata["x"], point),
                 dr.gather(mi.Vector3f, tree.bmin, node), dr.gather(mi.Vector3f, tree.bmax, node),
                 dr.gather(mi.Vector3f, tree.axis, node), dr.gather(mi.Float, tree.cos_half, node),
                 dr.gather(mi.Float, tree.clamp, node))
 
-    def _m_up(self, tree: DeviceTree, pdata: dict, point, x, bmin, bmax) -> "mi.Color3f":
+    def m_up(self, tree: DeviceTree, pdata: dict, point, x, bmin, bmax) -> "mi.Color3f":
         """``M_up``: the material bound over the node's box of directions at the point."""
         if tree.kind == "directional":
             rmin, rmax = bmin, bmax
@@ -265,31 +265,6 @@ class CutSearch:
         return mi.Color3f(m_upper(pm, dr.gather(mi.Vector3f, pdata["n"], point),
                                   dr.gather(mi.Vector3f, pdata["wo"], point), rmin, rmax,
                                   self.glossy))
-
-    def importance(self, tree: DeviceTree, pdata: dict, point, node) -> "mi.Float":
-        """Importance of the entries (point, node) for sampling a light below a node
-        (stochastic lightcuts): ``M_up I G_w``, with ``G_w`` the geometric bound with the
-        distance to the box's centre clamped below by half its diagonal (pbrt-v4's
-        ``LightBounds::Importance``: a point inside or near the box gets no infinite
-        weight), times the cone cosine bound for oriented lights, and the node's clamp.
-        It is > 0 wherever a light of the node can contribute (M_up and the cosine
-        bounds dominate the exact terms); where the material has no bound, ``I G_w``."""
-        x, bmin, bmax, axis, cos_half, clamp = self._node(tree, pdata, point, node)
-        if tree.kind == "directional":
-            g = mi.Float(1.0)
-        else:
-            c = (bmin + bmax) * 0.5
-            d2 = dr.maximum(dr.squared_norm(mi.Vector3f(x) - c),
-                            0.25 * dr.squared_norm(bmax - bmin))
-            g = dr.rcp(d2)
-            if tree.kind == "oriented":
-                xv = mi.Vector3f(x)
-                g *= cos_cone_box(box_cos_bound(xv - bmax, xv - bmin, axis), cos_half)
-            g = dr.minimum(g, clamp)
-        I = dr.gather(mi.Color3f, tree.intensity, node)
-        m = mean_rgb(self._m_up(tree, pdata, point, x, bmin, bmax) * I)
-        m = dr.select(dr.isfinite(m), m, mean_rgb(I))
-        return dr.select(dr.isfinite(g), m * g, 0.0)
 
     def evaluate(self, tree: DeviceTree, pts: ShadingPoints, pdata: dict, point, node,
                  mgv_in=None, reuse=None, vis_in=None,

@@ -433,7 +433,7 @@ def _task_failure(task: Task, e: BaseException) -> str:
     return f"{task.describe()} failed: {name}: {error_line(e)}"
 
 
-def _check_reachable(address: str, timeout: float) -> None:
+def check_reachable(address: str, timeout: float) -> None:
     """A ``tcp://host:port`` address that refuses or does not answer: a FarmError at once
     (Dask would retry until its timeout)."""
     rest = address.split("://", 1)[-1] if "://" in address else address
@@ -457,7 +457,7 @@ def _check_reachable(address: str, timeout: float) -> None:
 def _connect(address: str, timeout: float):
     from distributed import Client
 
-    _check_reachable(address, timeout)
+    check_reachable(address, timeout)
     try:
         return Client(address, timeout=timeout)
     except (OSError, TimeoutError) as e:

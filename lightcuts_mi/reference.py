@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from .imageio import atomic_write, read_image, write_exr
-from .scene_io import SceneError, _validate_args, load_scene, scene_files
+from .scene_io import SceneError, validate_args, load_scene, scene_files
 
 __all__ = ["path_max_depth", "render_reference", "default_cache_dir", "render_count",
            "reference_settings", "emitter_pixels"]
@@ -138,7 +138,7 @@ def render_reference(scene_path: str, *, max_depth: int = 2, spp: int = 256,
     seed = _check_int("seed", seed, 0)
     if seed >= 65536:
         raise ValueError(f"seed must be < 65536 (pass seeds are seed*65536 + k), got {seed}")
-    _validate_args(res, None, None, params)
+    validate_args(res, None, None, params)
     if variant is not None:
         if variant not in mi.variants():
             raise ValueError(f"variant {variant!r} is not available; available: {mi.variants()}")

@@ -96,7 +96,7 @@ class _PrependedResolverPath:
         return False
 
 
-def _check_path(path: str) -> str:
+def check_path(path: str) -> str:
     if not isinstance(path, (str, os.PathLike)):
         raise SceneError(f"scene path must be a string, got {type(path).__name__}")
     path = os.path.abspath(os.fspath(path))
@@ -216,7 +216,7 @@ def _apply_overrides(state, path: str, res, spp, integrator) -> None:
             state.nodes[root].props["integrator"] = RR(idx)
 
 
-def _validate_args(res, spp, integrator, params) -> None:
+def validate_args(res, spp, integrator, params) -> None:
     if res is not None:
         ok = (isinstance(res, (tuple, list)) and len(res) == 2
               and all(hasattr(x, "__index__") and not isinstance(x, bool) for x in res))
@@ -270,8 +270,8 @@ def load_scene(path: str, *, res: tuple[int, int] | None = None, spp: int | None
     Relative paths (meshes, textures, includes) resolve against the scene's folder whatever
     the current directory. Raises SceneError (a ValueError) naming the file and the problem.
     """
-    _validate_args(res, spp, integrator, params)
-    path = _check_path(path)
+    validate_args(res, spp, integrator, params)
+    path = check_path(path)
     _require_variant()
     folder = os.path.dirname(path)
     with _PrependedResolverPath(folder):
@@ -296,7 +296,7 @@ def load_scene(path: str, *, res: tuple[int, int] | None = None, spp: int | None
 
 def scene_files(path: str, params: dict | None = None) -> list[str]:
     """The XML files a scene consists of (the file itself and everything it includes)."""
-    path = _check_path(path)
+    path = check_path(path)
     _require_variant()
     with _PrependedResolverPath(os.path.dirname(path)):
         try:
@@ -357,7 +357,7 @@ def integrator_params(path: str, params: dict | None = None) -> dict:
     """The scene's own ``<integrator>`` as a ``mi.load_dict``-style dict
     (``{"type": name, param: value, ...}``, nested plugins as nested dicts); ``{}`` if the
     scene declares none. ``params``: the scene's ``<default>`` values, as for load_scene."""
-    path = _check_path(path)
+    path = check_path(path)
     _require_variant()
     with _PrependedResolverPath(os.path.dirname(path)):
         cfg, state = _parse_resolved(path, params)
@@ -379,8 +379,8 @@ def load_film(path: str, *, res: tuple[int, int] | None = None,
     """The film of the scene's first sensor alone (``res`` and ``params`` as for
     :func:`load_scene`), without loading its shapes: what a client that only develops the
     sums of others' renders needs (:mod:`lightcuts_mi.farm`)."""
-    _validate_args(res, None, None, params)
-    path = _check_path(path)
+    validate_args(res, None, None, params)
+    path = check_path(path)
     _require_variant()
     with _PrependedResolverPath(os.path.dirname(path)):
         cfg, state = _parse_resolved(path, params)

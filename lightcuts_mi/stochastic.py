@@ -6,7 +6,7 @@ light ``l_n``, drawn below n by a descent: at each inner node the walk goes to c
 probability ``w(c) / (w(left) + w(right))`` and ``p(l_n | n)`` is the product of those
 choices. For any cut chosen independently of these random numbers and any ``w`` that is
 > 0 wherever a light can contribute, the estimate is unbiased with respect to the exact
-VPL sum (DESIGN.md §4). ``w`` is :meth:`~lightcuts_mi.cutsearch.CutSearch.importance`:
+VPL sum (docs/DESIGN.md §4). ``w`` is :meth:`StochasticEstimator.importance`:
 the material bound times intensity times a distance-clamped geometric bound, so a near
 light in a big cluster is drawn often, and a glossy lobe draws the lights in its peak.
 
@@ -54,7 +54,8 @@ import mitsuba as mi
 
 import numpy as np
 
-from .arrays import from_numpy, scatter_add, scatter_add3, u32, vec3
+from .arrays import from_numpy, mean_rgb, scatter_add, scatter_add3, u32, vec3
+from .bounds import box_cos_bound, cos_cone_box
 from .shading import ShadingPoints, light_terms, occluded
 from .vpls import SOURCE_DIRECT, PointLights, SceneEmitters
 
@@ -466,6 +467,31 @@ class StochasticEstimator:
         # (a BSDF direction's shadow ray re-tests the segment its intersection found clear)
         return M * Le / (p_w * p_light), si.spawn_ray_to(ds.p), active
 
+    def importance(self, tree, pdata: dict, point, node) -> "mi.Float":
+        """Importance of the entries (point, node) for sampling a light below a node
+        (stochastic lightcuts): ``M_up I G_w``, with ``G_w`` the geometric bound with the
+        distance to the box's centre clamped below by half its diagonal (pbrt-v4's
+        ``LightBounds::Importance``: a point inside or near the box gets no infinite
+        weight), times the cone cosine bound for oriented lights, and the node's clamp.
+        It is > 0 wherever a light of the node can contribute (M_up and the cosine
+        bounds dominate the exact terms); where the material has no bound, ``I G_w``."""
+        x, bmin, bmax, axis, cos_half, clamp = self.search.node_data(tree, pdata, point, node)
+        if tree.kind == "directional":
+            g = mi.Float(1.0)
+        else:
+            c = (bmin + bmax) * 0.5
+            d2 = dr.maximum(dr.squared_norm(mi.Vector3f(x) - c),
+                            0.25 * dr.squared_norm(bmax - bmin))
+            g = dr.rcp(d2)
+            if tree.kind == "oriented":
+                xv = mi.Vector3f(x)
+                g *= cos_cone_box(box_cos_bound(xv - bmax, xv - bmin, axis), cos_half)
+            g = dr.minimum(g, clamp)
+        I = dr.gather(mi.Color3f, tree.intensity, node)
+        m = mean_rgb(self.search.m_up(tree, pdata, point, x, bmin, bmax) * I)
+        m = dr.select(dr.isfinite(m), m, mean_rgb(I))
+        return dr.select(dr.isfinite(g), m * g, 0.0)
+
     def descend(self, tree, pdata: dict, point, node, seed, key, target=None):
         """A light below each entry's node and its probability (see the module doc); with
         ``target`` (a light per entry, below its node), the walk goes to it instead of
@@ -475,7 +501,6 @@ class StochasticEstimator:
         (compressed), so every lane of a kernel does work. (A symbolic loop over the
         levels, the walk of every entry in one kernel, was measured slower on the CPU: the
         entries' walks differ in length and a SIMD packet runs to its longest.)"""
-        s = self.search
         cur = mi.UInt32(node)
         pdf = dr.full(mi.Float, 1.0, dr.width(node))
         pre_t = None if target is None else dr.gather(mi.UInt32, tree.pre, target)
@@ -487,8 +512,8 @@ class StochasticEstimator:
             pt, at = dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, cur, idx)
             left = dr.gather(mi.UInt32, tree.left, at)
             right = dr.gather(mi.UInt32, tree.right, at)
-            wl = s.importance(tree, pdata, pt, left)
-            wr = s.importance(tree, pdata, pt, right)
+            wl = self.importance(tree, pdata, pt, left)
+            wr = self.importance(tree, pdata, pt, right)
             # both 0: neither child can contribute, either will do
             pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
             if target is None:

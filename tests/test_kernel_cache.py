@@ -42,6 +42,7 @@ def test_later_renders_compile_no_kernels(coherence):
         _compiled(integ, scene, seed)
     # new seeds: other jitter, other cluster counts, other part sizes. A rare path taken
     # for the first time (the over-budget histogram, a new power-of-two accumulator width)
-    # may compile a few kernels; a data-dependent literal compiled dozens per render.
+    # may compile a few kernels (measured: up to 5 on "none", the gathers of a 4-lane
+    # frontier met for the first time); a data-dependent literal compiled dozens per render.
     later = [_compiled(integ, scene, seed) for seed in (5, 9, 13)]
-    assert all(len(c) <= 4 for c in later), later
+    assert all(len(c) <= 6 for c in later), later

@@ -38,7 +38,7 @@ import os
 import sys
 
 from .bench import cmd_bench
-from .common import (EXIT_INTERNAL, PROG, CLIError, _fail, build_parser, error_line,  # noqa: F401
+from .common import (EXIT_INTERNAL, PROG, CLIError, fail, build_parser, error_line,  # noqa: F401
                      format_stats, integrator_parameters)
 from .compare import cmd_compare
 from .farm import cmd_farm_worker
@@ -56,15 +56,15 @@ def main(argv: list[str] | None = None) -> int:
                 "compare": cmd_compare, "bench": cmd_bench,
                 "farm-worker": cmd_farm_worker}[args.command](args)
     except KeyboardInterrupt:
-        return _fail("interrupted")
+        return fail("interrupted")
     except CLIError as e:
-        return _fail(str(e))
+        return fail(str(e))
     except (ValueError, OSError, RuntimeError, ImportError) as e:
-        return _fail(error_line(e))
+        return fail(error_line(e))
     except Exception as e:  # a bug: still one line, the traceback on request
         if os.environ.get("LIGHTCUTS_MI_DEBUG"):
             raise
-        _fail(f"internal error, {type(e).__name__}: {error_line(e)} (rerun with "
+        fail(f"internal error, {type(e).__name__}: {error_line(e)} (rerun with "
               "LIGHTCUTS_MI_DEBUG=1 for the traceback, and please report it)")
         return EXIT_INTERNAL
 

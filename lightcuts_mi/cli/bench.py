@@ -4,12 +4,12 @@ from __future__ import annotations
 import os
 import sys
 
-from .common import (_check_output, CLIError, _make_folder, PROG, progress_bar,
+from .common import (check_output, CLIError, make_folder, PROG, progress_bar,
                      _setup_variant)
 
 
 def _bench_equal_time(args, bench) -> int:
-    out = _check_output(args.output, "output") if args.output else None
+    out = check_output(args.output, "output") if args.output else None
     scene = args.scene or os.path.join(bench.SCENES_DIR, "bulbs.xml")
     if not os.path.isfile(scene):
         raise CLIError(f"scene not found: {scene}")
@@ -26,7 +26,7 @@ def _bench_equal_time(args, bench) -> int:
                          cols=("scene", "resolution", "budget", "mode", "spp", "time", "relmse",
                                "relmse_vs_path", "mean_rel_err", "bias"))
         if out:
-            _make_folder(out, "output")
+            make_folder(out, "output")
             bench.write_rows(out, rows)
     return 0
 
@@ -38,7 +38,7 @@ def cmd_bench(args) -> int:
     if args.sweep == "equal-time":
         return _bench_equal_time(args, bench)
 
-    out = _check_output(args.output, "output") if args.output else None
+    out = check_output(args.output, "output") if args.output else None
     if out and os.path.splitext(out)[1].lower() not in (".csv", ".json"):
         raise CLIError(f"output {out}: the file name must end in .csv or .json")
     if args.scene is not None and not os.path.isfile(args.scene):
@@ -46,7 +46,7 @@ def cmd_bench(args) -> int:
     images = None if args.no_images else (
         args.images or (os.path.splitext(out)[0] + "_images" if out else None))
     if images:
-        images = os.path.dirname(_check_output(os.path.join(images, "x.exr"), "--images"))
+        images = os.path.dirname(check_output(os.path.join(images, "x.exr"), "--images"))
     cfg = bench.preset(
         "quick" if args.quick else "full", scene=args.scene, resolutions=args.res,
         lights_resolutions=args.res, modes=args.modes, lights_modes=args.modes,
@@ -68,7 +68,7 @@ def cmd_bench(args) -> int:
         bench.print_rows(new, header=len(rows) == len(new), cols=bench.TABLE_COLUMNS,
                          widths=bench.TABLE_WIDTHS)
         if out:
-            _make_folder(out, "output")
+            make_folder(out, "output")
             bench.write_rows(out, rows)
 
     bar = progress_bar(sys.stderr)

@@ -125,7 +125,7 @@ def _coerce(v: str):
     return v
 
 
-def _positive_int(name: str):
+def positive_int(name: str):
     def f(text):
         try:
             v = int(text)
@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "is written beside it")
         sp.add_argument("--res", type=_parse_res, metavar="WxH",
                         help="film size, e.g. 640x480 (default: the scene's)")
-        sp.add_argument("--spp", type=_positive_int("--spp"),
+        sp.add_argument("--spp", type=positive_int("--spp"),
                         help="samples per pixel (default: " + ("256)" if what else "the scene's)"))
         sp.add_argument("-D", dest="defines", action="append", type=_parse_define, default=[],
                         metavar="NAME=VALUE",
@@ -203,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bounces of indirect light (0: direct only = max_depth 2; -1: unbounded)")
     f.add_argument("--hide-emitters", action="store_true",
                    help="leave out directly seen emitters (as -D hide_emitters=true for render)")
-    f.add_argument("--spp-per-pass", type=_positive_int("--spp-per-pass"), default=32, metavar="N",
+    f.add_argument("--spp-per-pass", type=positive_int("--spp-per-pass"), default=32, metavar="N",
                    help="samples per pass (bounds the memory; default 32)")
     f.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="reference cache folder (default: <scene folder>/.lightcuts_refcache)")
@@ -228,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     b.add_argument("--sweep", choices=("resolution", "lights", "both", "equal-time"),
                    default="resolution", help="which sweep (default: resolution)")
-    b.add_argument("--budgets", nargs="+", type=_positive_int("--budgets"), default=[1, 4, 16],
+    b.add_argument("--budgets", nargs="+", type=positive_int("--budgets"), default=[1, 4, 16],
                    help="equal-time: budgets in frames of stochastic spatial (default 1 4 16)")
     b.add_argument("--scene", default=None, help="scene of the resolution sweep")
     b.add_argument("--res", nargs="+", type=_parse_res, default=None, metavar="WxH",
@@ -236,20 +236,20 @@ def build_parser() -> argparse.ArgumentParser:
                         "lights sweep 640x480)")
     b.add_argument("--modes", nargs="+", default=None, metavar="MODE",
                    help="coherence modes ('none' is always run first, as the baseline)")
-    b.add_argument("--repeats", type=_positive_int("--repeats"), default=None,
+    b.add_argument("--repeats", type=positive_int("--repeats"), default=None,
                    help="timed rounds per resolution (default 3; --quick: 1)")
     b.add_argument("--warmup", type=int, default=None, help="untimed rounds first (default 1)")
-    b.add_argument("--ref-spp", type=_positive_int("--ref-spp"), default=None,
+    b.add_argument("--ref-spp", type=positive_int("--ref-spp"), default=None,
                    help="samples per pixel of the path-traced references (default 128)")
     b.add_argument("--quick", action="store_true",
                    help="laptop size: 160x120 and 80x60 (lights: 160x120), 1 repeat, 16-spp "
                         "references, 512 VPLs per area light and 2048 indirect")
-    b.add_argument("--area-vpls", type=_positive_int("--area-vpls"), default=None,
+    b.add_argument("--area-vpls", type=positive_int("--area-vpls"), default=None,
                    help="resolution sweep: VPLs per area light")
-    b.add_argument("--env-vpls", type=_positive_int("--env-vpls"), default=None)
+    b.add_argument("--env-vpls", type=positive_int("--env-vpls"), default=None)
     b.add_argument("--indirect-vpls", type=int, default=None)
     b.add_argument("--threshold", type=float, default=None, help="lightcuts error threshold")
-    b.add_argument("--bf-points", type=_positive_int("--bf-points"), default=None,
+    b.add_argument("--bf-points", type=positive_int("--bf-points"), default=None,
                    help="shading points of the brute-force subset (default 2048)")
     b.add_argument("-o", "--output", default=None, help="rows file: .csv or .json")
     b.add_argument("--images", default=None, metavar="DIR",
@@ -300,7 +300,7 @@ def error_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
-def _fail(msg: str) -> int:
+def fail(msg: str) -> int:
     msg = " ".join(str(msg).split())  # exactly one line
     print(f"{PROG}: error: {msg}", file=sys.stderr)
     return EXIT_USAGE
@@ -319,7 +319,7 @@ def _probe(folder: str) -> str | None:
     return None
 
 
-def _check_output(path: str, what: str, ext: str | None = None) -> str:
+def check_output(path: str, what: str, ext: str | None = None) -> str:
     """Absolute ``path`` if it can be written (its folder exists or can be created, and a
     file can be created there); leaves nothing behind, so a failed run leaves no trace."""
     path = os.path.abspath(path)
@@ -341,14 +341,14 @@ def _check_output(path: str, what: str, ext: str | None = None) -> str:
     return path
 
 
-def _make_folder(path: str, what: str) -> None:
+def make_folder(path: str, what: str) -> None:
     try:
         os.makedirs(os.path.dirname(path), exist_ok=True)
     except OSError as e:
         raise CLIError(f"cannot create the folder of {what} {path}: {e.strerror}") from None
 
 
-def _write_json(path: str, data: dict) -> None:
+def write_json(path: str, data: dict) -> None:
     from ..imageio import atomic_write
 
     text = json.dumps(data, indent=2, default=str)
@@ -444,9 +444,9 @@ def _scene_file(path: str) -> str:
     generated benchmark scene (room.xml, hall.xml: ``generated/<stem>_*.ply``) if they are
     missing."""
     import lightcuts_scenes   # the scene generator: not the renderer's
-    from ..scene_io import _check_path
+    from ..scene_io import check_path
 
-    path = _check_path(path)  # SceneError: not found / not a file, with what to do
+    path = check_path(path)  # SceneError: not found / not a file, with what to do
     stem = os.path.splitext(os.path.basename(path))[0]
     try:
         with open(path, errors="replace") as fh:
@@ -466,7 +466,7 @@ def _scene_file(path: str) -> str:
     return path
 
 
-def _default_output(scene: str, suffix: str = "") -> str:
+def default_output(scene: str, suffix: str = "") -> str:
     stem = os.path.splitext(os.path.basename(scene))[0]
     return os.path.join("out", f"{stem}{suffix}.exr")
 

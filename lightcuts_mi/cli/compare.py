@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-from .common import (_check_output, CLIError, error_line, _make_folder, PROG, _write_json)
+from .common import (check_output, CLIError, error_line, make_folder, PROG, write_json)
 
 
 def _read(path: str, what: str):
@@ -34,13 +34,13 @@ def cmd_compare(args) -> int:
                        f"{ref.shape[1]}x{ref.shape[0]}: render both with the same --res")
     heat = None
     if args.heatmap:
-        heat = _check_output(args.heatmap, "heat map", ".png")
+        heat = check_output(args.heatmap, "heat map", ".png")
     elif not args.no_heatmap:
         try:
-            heat = _check_output(os.path.splitext(args.test)[0] + "_error.png", "heat map")
+            heat = check_output(os.path.splitext(args.test)[0] + "_error.png", "heat map")
         except CLIError as e:
             raise CLIError(f"{e}, or pass --heatmap FILE.png or --no-heatmap") from None
-    json_path = _check_output(args.json, "--stats-json") if args.json else None
+    json_path = check_output(args.json, "--stats-json") if args.json else None
     m = compare(test, ref)
     print(f"{PROG}: {args.test} against {args.ref} ({test.shape[1]}x{test.shape[0]})")
     print(format_metrics(m))
@@ -56,12 +56,12 @@ def cmd_compare(args) -> int:
         label = "rel. error" + (" (clipped at p99)" if args.heatmap_max is None else "")
         if top > 0:
             err = np.minimum(err, top)
-        _make_folder(heat, "heat map")
+        make_folder(heat, "heat map")
         write_heatmap_png(heat, err, label)
         m["heatmap"] = heat
         print(f"{PROG}: error heat map -> {heat}")
     if json_path:
-        _make_folder(json_path, "--stats-json")
-        _write_json(json_path, {"test": os.path.abspath(args.test),
+        make_folder(json_path, "--stats-json")
+        write_json(json_path, {"test": os.path.abspath(args.test),
                                 "ref": os.path.abspath(args.ref), **m})
     return 0

@@ -7,7 +7,7 @@ import argparse
 import os
 import sys
 
-from .common import PROG, CLIError, _positive_int, progress_bar
+from .common import PROG, CLIError, positive_int, progress_bar
 
 EPILOG_FARM_WORKER = """Starts Dask workers on this machine for a scheduler started elsewhere ('dask scheduler'
 prints its address, tcp://HOST:8786): one process per --nworkers, one Dr.Jit thread each,
@@ -53,7 +53,7 @@ def add_render_options(r) -> None:
     g.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="render the tasks on an existing Dask cluster (tcp://HOST:8786; see "
                         f"'{PROG} farm-worker --help')")
-    g.add_argument("--passes-per-task", type=_positive_int("--passes-per-task"), default=None,
+    g.add_argument("--passes-per-task", type=positive_int("--passes-per-task"), default=None,
                    metavar="N", help="passes (samples per pixel) per task (default 8)")
     g.add_argument("--tiles", type=_tiles, default=(1, 1), metavar="CxR",
                    help="also split the frame into C x R tiles (default 1x1)")
@@ -67,7 +67,7 @@ def add_worker_parser(sub) -> None:
                        epilog=EPILOG_FARM_WORKER,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     w.add_argument("address", metavar="ADDRESS", help="the scheduler, tcp://HOST:8786")
-    w.add_argument("--nworkers", type=_positive_int("--nworkers"), default=os.cpu_count() or 1,
+    w.add_argument("--nworkers", type=positive_int("--nworkers"), default=os.cpu_count() or 1,
                    help="worker processes (default: one per core)")
 
 
@@ -81,10 +81,10 @@ def worker_env() -> dict:
 def cmd_farm_worker(args) -> None:
     """``dask worker ADDRESS --nworkers N --nthreads 1`` with :func:`worker_env` (in place
     of this process: a signal to it reaches the workers' nanny)."""
-    from ..farm import FarmError, _check_reachable
+    from ..farm import FarmError, check_reachable
 
     try:
-        _check_reachable(args.address, 10)
+        check_reachable(args.address, 10)
     except FarmError as e:
         raise CLIError(str(e)) from None
     cmd = [sys.executable, "-m", "distributed.cli.dask_worker", args.address,

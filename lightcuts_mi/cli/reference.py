@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import os
 
-from .common import (_check_output, CLIError, _default_output, format_stats, _make_folder,
+from .common import (check_output, CLIError, default_output, format_stats, make_folder,
                      _preview_path, PROG, _scene_file, _setup_variant, _split_defines,
-                     _write_json)
+                     write_json)
 
 
 def cmd_reference(args) -> int:
@@ -15,9 +15,9 @@ def cmd_reference(args) -> int:
     from .. import reference
     from ..imageio import write_exr, write_png_preview
 
-    out = _check_output(args.output or _default_output(args.scene, "_ref"), "output", ".exr")
-    png = _check_output(_preview_path(out), "preview")
-    stats_path = _check_output(args.stats_json, "--stats-json") if args.stats_json else None
+    out = check_output(args.output or default_output(args.scene, "_ref"), "output", ".exr")
+    png = check_output(_preview_path(out), "preview")
+    stats_path = check_output(args.stats_json, "--stats-json") if args.stats_json else None
     scene_path = _scene_file(args.scene)
     scene_params, rest, declared = _split_defines(scene_path, args.defines)
     if rest:
@@ -38,7 +38,7 @@ def cmd_reference(args) -> int:
         cache_dir=args.cache_dir, force=args.force, hide_emitters=args.hide_emitters)
     seconds = time.perf_counter() - t0
     hit = reference.render_count() == before
-    _make_folder(out, "output")
+    make_folder(out, "output")
     write_exr(out, img)
     write_png_preview(png, img)
     stats = {"integrator": "path", "width": img.shape[1], "height": img.shape[0], "spp": spp,
@@ -46,8 +46,8 @@ def cmd_reference(args) -> int:
              "time_total_s": seconds, "cache": cached, "cache_hit": hit,
              "output": out, "preview": png}
     if stats_path:
-        _make_folder(stats_path, "--stats-json")
-        _write_json(stats_path, stats)
+        make_folder(stats_path, "--stats-json")
+        write_json(stats_path, stats)
     print(f"{PROG}: reference of {args.scene} (path, max_depth {max_depth}, {spp} spp"
           f"{', from the cache' if hit else ''}) -> {out} (+ {os.path.basename(png)})")
     print(format_stats(stats))

@@ -4,9 +4,9 @@ from __future__ import annotations
 import os
 import sys
 
-from .common import (_check_output, CLIError, _default_output, format_stats, INTEGRATORS,
-                     _make_folder, _preview_path, _make_integrator, PROG, progress_bar, _scene_file,
-                     _setup_variant, _split_defines, _write_json)
+from .common import (check_output, CLIError, default_output, format_stats, INTEGRATORS,
+                     make_folder, _preview_path, _make_integrator, PROG, progress_bar, _scene_file,
+                     _setup_variant, _split_defines, write_json)
 
 
 
@@ -17,12 +17,12 @@ def cmd_render(args) -> int:
     from ..scene_io import integrator_params, load_scene
 
     # every output is checked before the (possibly long) render
-    out = _check_output(args.output or _default_output(args.scene), "output", ".exr")
-    png = _check_output(_preview_path(out), "preview")
+    out = check_output(args.output or default_output(args.scene), "output", ".exr")
+    png = check_output(_preview_path(out), "preview")
     stem = os.path.splitext(out)[0]
-    heatmaps = {key: _check_output(f"{stem}_{key}.png", "heat map")
+    heatmaps = {key: check_output(f"{stem}_{key}.png", "heat map")
                 for key in ("cut_size", "shadow_rays")} if args.heatmaps else {}
-    stats_path = _check_output(args.stats_json, "--stats-json") if args.stats_json else None
+    stats_path = check_output(args.stats_json, "--stats-json") if args.stats_json else None
 
     scene_path = _scene_file(args.scene)
     scene_params, integ, declared = _split_defines(scene_path, args.defines)
@@ -78,15 +78,15 @@ def _write_outputs(args, name: str, out: str, png: str, arr, stats: dict, stats_
     """The render succeeded: now (and only now) write, each file atomically; print."""
     from ..imageio import write_exr, write_heatmap_png, write_png_preview
 
-    _make_folder(out, "output")
+    make_folder(out, "output")
     write_exr(out, arr)
     write_png_preview(png, arr)
     stats = {**stats, "output": out, "preview": png}
     for path, (values, label) in (heatmaps or {}).items():
         write_heatmap_png(path, values, label)
     if stats_path:
-        _make_folder(stats_path, "--stats-json")
-        _write_json(stats_path, stats)
+        make_folder(stats_path, "--stats-json")
+        write_json(stats_path, stats)
     print(f"{PROG}: rendered {args.scene} with '{name}' -> {out} (+ {os.path.basename(png)})")
     print(format_stats({k: v for k, v in stats.items() if k != "task_times"}))
     return 0

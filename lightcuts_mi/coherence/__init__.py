@@ -44,7 +44,7 @@ class CoherenceMode:
     def estimators(self) -> tuple:
         return tuple(self.strategies)
 
-    def strategy(self, estimator: str, ctx) -> "CoherenceStrategy":
+    def strategy(self, estimator: str, ctx):
         """The strategy of a camera pass (``ctx``: its :class:`~.base.PassContext`)."""
         module, attr = self.strategies[estimator].split(":")
         obj = importlib.import_module(f"{__name__}.{module}")

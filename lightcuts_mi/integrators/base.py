@@ -92,6 +92,7 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         #: a camera group's samples are shaded together, in the same kernels
         self.pass_independent = False
         self._vpl_cache = None
+        self._time_gen = self._time_prep = 0.0   # (light_times)
         self._primed = None     #: (id(scene), options) whose pass 0 lights are known
         self._render_vpls = self.vpl_options   #: of the render (auto resolved: render())
         self._rendering = False
@@ -125,6 +126,22 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
             self._prepare_lights(scene, self._vpl_cache[1])
             self._time_gen, self._time_prep = t1 - t0, _now() - t1
         return self._vpl_cache[1]
+
+    @property
+    def last_vpls(self) -> VPLSet | None:
+        """The VPL set made last (None before any)."""
+        return None if self._vpl_cache is None else self._vpl_cache[1]
+
+    @property
+    def light_times(self) -> tuple:
+        """Seconds the last :meth:`vpls` spent making the VPLs and preparing them (the
+        light trees); 0 when it re-used its last set."""
+        return self._time_gen, self._time_prep
+
+    def share_vpls(self, other: "ManyLightIntegrator") -> None:
+        """Use ``other``'s VPLs (made with the same VPL parameters, for the same scene) as
+        long as they fit: benchmarks compare integrators on the very same lights."""
+        self._vpl_cache = other._vpl_cache
 
     def _prepare_lights(self, scene: "mi.Scene", vpls: VPLSet) -> None:
         """Hook for per-VPL-set preprocessing (light trees)."""

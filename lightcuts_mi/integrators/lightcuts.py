@@ -38,14 +38,14 @@ from ..coherence.base import PassContext
 from ..cutsearch import CutSearch, DeviceTree, fold, new_counters
 from ..lighttree import build_light_tree, widen_leaves
 from ..shading import RayClock, ShadingPoints
-from ..stochastic import ENV_LEAVES, NO_LEAF, StochasticEstimator, emitter_boxes, emitter_lights
+from ..estimators import ESTIMATORS
+from ..stochastic import ENV_LEAVES, NO_LEAF, emitter_boxes, emitter_lights
 from ..arrays import u32
 from ..vpls import SOURCE_DIRECT, VPLSet
 from ..props import Param, Schema
 from ..vpls import VPL_PARAMS
 from .base import RENDER_PARAMS, ManyLightIntegrator
 
-ESTIMATORS = ("bounded", "stochastic")
 
 #: default max_cut_size per error_bound: the sum of bounds takes larger cuts (measured:
 #: ~2700 nodes on Veach's scene with 9K VPLs, where 1000 left 96% of the points capped)
@@ -71,7 +71,7 @@ SCHEMA = Schema(
           "(:mod:`lightcuts_mi.stochastic`): unbiased, so passes converge; with ``spatial``, "
           "a cluster's common cut is every member's cut as it is; with ``sharing``, the cut "
           "of the point nearest an image block's centre (``block_size`` pixels: the "
-          "real-time paper's tiles); not with ``reconstruction``", choices=ESTIMATORS),
+          "real-time paper's tiles); not with ``reconstruction``", choices=tuple(ESTIMATORS)),
     Param("cut_size", int, 32, "stochastic: largest cut per point (the lights sampled, and "
           "shadow rays, per point)", minimum=1),
     Param("emitter_leaves", bool, True, "stochastic: the direct VPLs of a small area "
@@ -137,13 +137,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.max_cut_size = v["max_cut_size"]
         self.keep_aovs = v["aovs"]
         self.estimator = v["estimator"]
+        self.est = ESTIMATORS[self.estimator]   #: what the estimator decides (estimators.py)
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
         self.env_leaves = v["env_leaves"]
         self.mis, self.mis_heuristic = v["mis"], v["mis_heuristic"]
         self.indirect, self.rr_depth = v["indirect"], v["rr_depth"]
         if self.indirect == "paths":
-            if self.estimator != "stochastic":
+            if not self.est.samples_lights:
                 raise ValueError("parameter 'indirect': 'paths' needs "
                                  "estimator='stochastic' (the bounded estimator's indirect "
                                  "light is its indirect VPLs); use indirect='vpls'")
@@ -160,23 +161,21 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.trees: dict = {}
         self.standins: dict = {}   #: kind -> each light's share of the emitter it stands for
         self._materials = None     #: (id(scene), material table) of the last scene
-        self._near_mis = False     #: some emitter leaf's emitter is sampled by area
+        self.near_mis = False     #: some emitter leaf's emitter is sampled by area
         #: kind -> UInt32 table, emitter id -> the tree light that stands for it (mis)
-        self._leaf_of_emitter: dict = {}
+        self.leaf_of_emitter: dict = {}
         self.aov_images: dict = {}
 
     # ---------------------------------------------------------------- trees
     def _prepare_lights(self, scene, vpls: VPLSet) -> None:
         self.trees = {}
         self.standins = {}
-        self._near_mis = False
-        self._leaf_of_emitter = {}
-        mis = self.estimator == "stochastic" and self.mis
+        self.near_mis = False
+        self.leaf_of_emitter = {}
+        mis = self.est.samples_lights and self.mis
         for kind, lights in vpls.lights.items():
             leaves = np.zeros(0)
-            if self.estimator == "stochastic" and (
-                    (kind == "oriented" and self.emitter_leaves) or
-                    (kind == "directional" and self.env_leaves)):
+            if kind in self.est.leaf_kinds(self.params):
                 boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag, kind,
                                       1 if mis else ENV_LEAVES)
                 lights, leaves, lo, hi, standin = emitter_lights(lights, boxes)
@@ -189,16 +188,23 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 self.standins[kind] = standin
                 # (the emitter-leaf sample's BSDF share near emitters sampled by area)
                 emitter = np.asarray(lights.emitter, np.int64)[leaves]
-                self._near_mis |= kind == "oriented" and \
+                self.near_mis |= kind == "oriented" and \
                     bool(self.scene_emitters(scene).by_area[emitter].any())
                 if mis:
-                    self._leaf_of_emitter[kind] = _leaf_table(scene, emitter, leaves)
+                    self.leaf_of_emitter[kind] = _leaf_table(scene, emitter, leaves)
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.pass_independent = not self.vpl_options.fresh_vpls or all(
             self._seedless(scene, k, t.lights) for k, t in self.trees.items())
         if self._materials is None or self._materials[0] != id(scene):   # once per scene
             self._materials = (id(scene), build_material_table(scene))
         self.materials = self._materials[1]
+
+    def share_vpls(self, other) -> None:
+        """Use ``other``'s VPLs, and its light trees and material table if it is a
+        ``lightcuts`` integrator too (the same VPL and estimator parameters)."""
+        super().share_vpls(other)
+        if isinstance(other, LightcutsIntegrator):
+            self.trees, self.materials = other.trees, other.materials
 
     def indirect_by_vpls(self) -> bool:
         return self.indirect == "vpls"
@@ -220,21 +226,16 @@ class LightcutsIntegrator(ManyLightIntegrator):
         # of a batch reached max_cut_size in every tree, 2^27 entries are ~5 GB. Stochastic
         # cuts are small (cut_size): larger batches, fewer kernels (each kernel that calls
         # the emitters pays their tracing)
-        stochastic = self.estimator == "stochastic"
-        worst = (self.cut_size if stochastic else self.max_cut_size) * max(1, len(vpls.lights))
-        return int(np.clip((self.batch_size * 64) // worst, 1024, 1 << (18 if stochastic else 16)))
+        worst = self.est.cut_cap(self.params) * max(1, len(vpls.lights))
+        return int(np.clip((self.batch_size * 64) // worst, 1024, 1 << self.est.max_batch_log2))
 
     def begin_shading(self, scene, vpls, cam) -> None:
-        stochastic = self.estimator == "stochastic"
-        # stochastic: small cuts chosen without shadow rays; the estimator traces its own
+        # (stochastic: small cuts chosen without shadow rays; the estimator traces its own)
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
-                                self.cut_size if stochastic else self.max_cut_size,
-                                self.error_bound, visibility=not stochastic)
+                                self.est.cut_cap(self.params), self.error_bound,
+                                visibility=self.est.search_traces_rays)
         self.search.ray_clock = self._ray_clock
-        sampler = StochasticEstimator(
-            self.search, scene, self.standins, self._near_mis, self._leaf_of_emitter,
-            self.mis_heuristic, self.max_depth if self.indirect == "paths" else 0,
-            self.rr_depth) if stochastic else None
+        sampler = self.est.sampler(self.search, scene, self)
         # the estimator's random key: the render's seed and the pass of each point (the
         # group's first pass plus the point's sample: see StochasticEstimator.estimate)
         key = ((int(self._render_seed) * 0x9E3779B1) & 0xFFFFFFFF, int(self._group_start))
@@ -299,7 +300,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "shadow_rays_reused": c["shadow_rays_reused"],
             "estimator": self.estimator,
             "indirect": self.indirect,
-            "mis": bool(self.estimator == "stochastic" and self.mis),
+            "mis": bool(self.est.samples_lights and self.mis),
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
@@ -310,8 +311,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             self.stats["time_rays_s"] = self._ray_clock.seconds
         if self._strategy_stats:   # (none has no statistics of its own)
             self.stats[self.coherence] = self.strategy.summary(dict(self._strategy_stats))
-        stochastic = self.estimator == "stochastic"   # (its cuts are capped by design)
-        if c["unbounded_points"] and not stochastic:
+        if c["unbounded_points"] and self.est.guarantees_error:
             import warnings
 
             seen = ", ".join(f"{name} ({n:,} points)" for name, n in
@@ -322,7 +322,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
                           f"{self.max_cut_size} are summed exactly over all VPLs (as slow as "
                           "the vpl integrator there)")
         limited = (c["limited_points"] - c["exact_points"]) / max(self._points, 1)
-        if limited > self.LIMITED_WARN and not stochastic:
+        if limited > self.LIMITED_WARN and self.est.guarantees_error:
             import warnings
 
             warnings.warn(f"lightcuts: {c['limited_points'] - c['exact_points']:,} of "
