@@ -1,4 +1,4 @@
-"""Benchmark machinery: the coherence modes measured side by side (DESIGN.md §3).
+"""Benchmark machinery: the coherence modes measured side by side (docs/DESIGN.md §3).
 
 One implementation for ``benchmarks/bench_*.py``, ``lightcuts-mi bench`` and the notebooks:
 
