@@ -217,9 +217,8 @@ def test_the_batching_contract_is_checked():
 def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     """A model inside an emissive sky sphere 20x its size (``scenes/sky_dome.xml``, issue 21):
     the grid spans the shading points, not the scene's box, and the cells of the model's
-    points follow their pixel footprints, and its wide clusters search from the roots, so
-    spatial traces no more shadow rays than none (measured at 96x54: 1.01x; with the grid
-    over the scene's box 1.10x)."""
+    points follow their pixel footprints, so spatial's shadow rays stay near none's
+    (measured at 96x54: 1.05x; with the grid over the scene's box 1.10x)."""
     path = os.path.join(SCENES, "sky_dome.xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(96, 54))
@@ -229,8 +228,8 @@ def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     bbox = scene.bbox()
     assert max(sp["grid_dims"]) == sp["grid_k"]
     assert min(bbox.max[i] - bbox.min[i] for i in range(3)) > 150   # the sky sphere's box
-    assert sp["clusters"] > 100 and sp["points_per_cluster"] > 3 and sp["split_clusters"] > 0
-    assert i_spat.stats["shadow_rays"] <= 1.05 * i_none.stats["shadow_rays"], \
+    assert sp["clusters"] > 100 and sp["points_per_cluster"] > 3
+    assert i_spat.stats["shadow_rays"] <= 1.08 * i_none.stats["shadow_rays"], \
         (i_spat.stats["shadow_rays"], i_none.stats["shadow_rays"])
 
 

@@ -37,12 +37,7 @@
        corners; *visibility-based* (``adjust_visibility``): a light that the cluster member
        farthest from the representative sees, but the representative does not, counts as
        visible in the representative's totals (likewise ``common_cut_relax`` > 1).
-    4. **Wide clusters**: a cluster whose farthest member is farther from the
-       representative than ``SPLIT_EXTENT`` times the distance to its common cut's nearest
-       node box has its common cut replaced by the roots (its members' geometric terms
-       differ from the representative's by more than the threshold: a cut refined for it
-       would cost them more rays than a search from the roots).
-    5. **Members** (with adjustments, the representative too) start their own search from
+    4. **Members** (with adjustments, the representative too) start their own search from
        the common cut of their cluster and refine with their own bounds (a second search
        of the same engine, over batches that hold members only), so every point keeps the
        lightcut error guarantee.
@@ -151,13 +146,6 @@ class Grid:
         lo = self.lo + ijk * size
         return lo, lo + size
 
-
-#: a cluster whose farthest member is farther from the representative than this times the
-#: distance to the nearest node of its common cut searches from the roots
-#: (:meth:`SpatialCoherence._split_wide`; measured on ``scenes/sky_dome.xml`` at 160x90:
-#: spatial's shadow rays 1.07x none's without the split, 1.01x with it; 0.25: 1.006x and
-#: a third of the nodes saved; the Room has no such cluster)
-SPLIT_EXTENT = 0.5
 
 #: a point's cell is the grid's, or smaller where the footprint of ``FOOTPRINT_CELL *
 #: grid_density`` pixels at the point is (by powers of two): the grid's cell assumes the
@@ -469,11 +457,10 @@ class SpatialCoherence(CoherenceStrategy):
                 self._rep_share(res, 0, r.size)
         if not share:
             self._done[pos[roots if exact else singles]] = True
-        parts = {k: (np.concatenate(rp), np.concatenate(nd)) for k, (rp, nd) in parts.items()
-                 if rp}
-        if not share and parts:
-            parts = self._split_wide(parts, host3(pts.si.p), cl.rep[multi], cl.far[multi])
         for k, (rp, nd) in parts.items():
+            if not rp:
+                continue
+            rp, nd = np.concatenate(rp), np.concatenate(nd)
             # per cluster in depth-first order: two siblings of a cut are adjacent
             o2 = np.lexsort((self._preorder(k)[nd], rp))
             rp, nd = rp[o2], nd[o2]
@@ -493,37 +480,6 @@ class SpatialCoherence(CoherenceStrategy):
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
-
-    def _split_wide(self, parts: dict, p: np.ndarray, rep: np.ndarray, far: np.ndarray) -> dict:
-        """The common cuts of the clusters that are wide against their distance to the
-        lights (the farthest member farther from the representative than
-        :data:`SPLIT_EXTENT` times the distance from the representative to its cut's
-        nearest node box) replaced by the trees' roots: their members search as ``none``
-        does. There the members' geometric terms differ from the representative's by more
-        than the threshold allows, and a common cut refined for the representative is finer
-        than they need: it would cost them more rays than a search from the roots
-        (``parts``: kind -> (cluster, node) of the common cuts' entries)."""
-        C = rep.size
-        extent = np.linalg.norm(p[far] - p[rep], axis=1)
-        near = np.full(C, np.inf)
-        for k, (rp, nd) in parts.items():
-            if k == "directional":
-                continue
-            host = self.search.trees[k].host
-            x = p[rep[rp]]
-            gap = np.maximum(np.maximum(host.bmin[nd] - x, x - host.bmax[nd]), 0.0)
-            np.minimum.at(near, rp, np.linalg.norm(gap, axis=1))
-        wide = extent > SPLIT_EXTENT * near
-        self.stats["split_clusters"] = self.stats.get("split_clusters", 0) + int(wide.sum())
-        if not wide.any():
-            return parts
-        out = {}
-        for k, (rp, nd) in parts.items():
-            keep = ~wide[rp]
-            at = np.flatnonzero(wide)
-            root = np.full(at.size, self.search.trees[k].root, np.int64)
-            out[k] = (np.concatenate([rp[keep], at]), np.concatenate([nd[keep], root]))
-        return out
 
     def _preorder(self, kind: str) -> np.ndarray:
         if kind not in self._pre:
