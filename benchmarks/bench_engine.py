@@ -135,7 +135,9 @@ def child(job: dict) -> dict:
     out["image_mean"] = float(img.mean())
     np.save(job["prefix"] + ".npy", img)
     h = hashlib.sha1()
-    for kind, pl in sorted(integ.last_vpls.lights.items()):
+    # (commits before the public last_vpls kept the set in _vpl_cache)
+    vpls = integ.last_vpls if hasattr(integ, "last_vpls") else integ._vpl_cache[1]
+    for kind, pl in sorted(vpls.lights.items()):
         for k, a in sorted(pl.numpy().items()):
             h.update(kind.encode() + k.encode() + np.ascontiguousarray(a).tobytes())
     out["vpl_sha"] = h.hexdigest()[:12]
