@@ -208,6 +208,7 @@ class CutSearch:
     MAX_LANES = 1 << 22  #: entries evaluated by one kernel at most
 
     ERROR_BOUNDS = ("node", "total")
+    ENGINES = ("wavefront", "loop")   #: :attr:`engine`
     MIN_SCALE = 1e-6  #: lowest node threshold (relative) of error_bound="total"
 
     def __init__(self, scene: "mi.Scene", trees: dict, materials, error_threshold: float,
@@ -227,6 +228,9 @@ class CutSearch:
         self.visibility = visibility
         #: if set, every shadow ray of the searches is timed into it (:class:`RayClock`)
         self.ray_clock: RayClock | None = None
+        #: ``"loop"``: a search from the roots without a policy or kept cuts runs
+        #: :meth:`search_loop` (one loop per point) instead of the wavefront
+        self.engine = "wavefront"
 
     # ---------------------------------------------------------------- pieces
     def point_data(self, pts: ShadingPoints) -> dict:
@@ -379,6 +383,9 @@ class CutSearch:
         ``eps`` (bounds of children sum to at most their parent's, leaves are 0, so the
         sum falls as the cut is refined) or its cut is at ``max_cut_size``.
         """
+        if self.engine == "loop" and start is None and policy is None and not keep_cuts \
+                and threshold_scale == 1.0 and final_check and self.ray_clock is None:
+            return self.search_loop(pts, pdata)
         P = pts.count
         counters = new_counters()
         if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
@@ -593,6 +600,162 @@ class CutSearch:
         counters["shadow_rays"] = int(dr.sum(rays)[0])
         return CutResult(radiance, bound, size, rays, nodes, cuts, counters)
 
+    # ---------------------------------------------------------------- the loop engine
+    def search_loop(self, pts: ShadingPoints, pdata: dict | None = None) -> CutResult:
+        """Walter's search as one Dr.Jit loop over the points (``engine="loop"``): the same
+        rules as :meth:`search` from the roots, without a policy or kept cuts, and no
+        (point, node) arrays in memory.
+
+        Each lane holds its point's cut in local memory, a max-heap by error bound of at
+        most ``max_cut_size`` entries over the nodes of every tree (an entry: the bound,
+        the node and its kind's index, the representative's ``M G V``); nodes whose bound
+        is 0 (leaves) are in the cut's total and size but not in the heap. An iteration
+        pops the largest bound and, while it is above the cutoff (``error_bound="node"``;
+        with ``"total"``: while the heap's bounds sum to more than ``eps`` times the total
+        and the largest is above ``MIN_SCALE`` times that) and the cut is below
+        ``max_cut_size``, replaces it by its children: the child with the parent's
+        representative reuses its ``M G V``, the other costs one BSDF evaluation and one
+        shadow ray. The children's terms are evaluated per tree on the lanes of that
+        tree's kind (one shadow ray per iteration for all of them).
+
+        Its rays are inside the loop's kernel and cannot be timed alone: with a
+        :attr:`ray_clock`, :meth:`search` uses the wavefront. Counters: those of
+        :data:`COUNTERS` (``steps``: the loop's iterations, the most of any lane) and
+        ``loop_lane_iterations`` (the lanes' iterations, summed), ``loop_lane_slots``
+        (lanes times the batch's iterations) and ``loop_packet_slots`` (per SIMD packet of
+        :data:`LOOP_PACKET` lanes, lanes times the packet's iterations): lane utilization
+        is iterations over slots."""
+        P = pts.count
+        counters = new_counters()
+        if P == 0:   # (Dr.Jit refuses gathers with empty index arrays)
+            z = dr.zeros(mi.UInt32, 0)
+            return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z,
+                             counters=counters)
+        pdata = self.point_data(pts) if pdata is None else pdata
+        dr.eval(pdata)
+        kinds = list(self.trees)
+        trees = [self.trees[k] for k in kinds]
+        if len(trees) > 4 or max(dr.width(t.rep) for t in trees) > (1 << 30):
+            raise ValueError("search_loop: at most 4 light kinds of 2^30 nodes each")
+        point = dr.arange(mi.UInt32, P)
+        eps = dr.opaque(mi.Float, self.error_threshold)
+        max_cut = dr.opaque(mi.UInt32, self.max_cut_size)
+        total_rule = self.error_bound == "total"
+        K = self.max_cut_size + 2   # (a heap's children are read past its end, masked)
+        h_err = dr.alloc_local(mi.Float, K)
+        h_id = dr.alloc_local(mi.UInt32, K)
+        h_mgv = dr.alloc_local(mi.Color3f, K)
+        heap = (h_err, h_id, h_mgv)
+
+        # the roots: evaluated as the wavefront enters them
+        total = dr.zeros(mi.Color3d, P)
+        bsum = dr.zeros(mi.Float64, P)
+        nbig = dr.zeros(mi.UInt32, P)
+        count = dr.zeros(mi.UInt32, P)
+        size = dr.zeros(mi.UInt32, P)
+        rays = dr.zeros(mi.UInt32, P)
+        for ki, tree in enumerate(trees):
+            root = dr.full(mi.UInt32, tree.root, P)
+            e, traced = self.evaluate(tree, pts, pdata, point, root)
+            total += mi.Color3d(e.est)
+            size += 1
+            rays += traced
+            bsum, nbig = _bound_add(bsum, nbig, e.err, True)
+            count, heap = _heap_push(heap, count, e.err, (root << 2) | ki, e.mgv, e.err > 0)
+        nodes = mi.UInt32(size)
+        iters = dr.zeros(mi.UInt32, P)
+
+        def over(total, bsum, nbig, count, size, heap):
+            """Whether the cut is refined further, and whether it stopped short of the rule
+            (limited) if it is not."""
+            top = heap[0].read(0, count > 0)
+            if total_rule:
+                tot = dr.maximum(mi.Float(_mean(total)), 0.0)
+                rule = (nbig > 0) | (bsum > mi.Float64(eps * tot))
+                go = rule & (top > eps * tot * self.MIN_SCALE)
+            else:
+                rule = go = top > self._cutoff(eps, total, 1.0)
+            rule = rule & (count > 0)
+            go = go & rule & (size < max_cut)
+            return go, rule & ~go
+
+        def cond(total, bsum, nbig, count, size, nodes, rays, iters, heap):
+            return over(total, bsum, nbig, count, size, heap)[0]
+
+        def body(total, bsum, nbig, count, size, nodes, rays, iters, heap):
+            err_p = heap[0][0]
+            id_p = heap[1][0]
+            mgv_p = heap[2][0]
+            kind, node = id_p & 3, id_p >> 2
+            # per kind, on its lanes: the children, which one reuses the parent's
+            # representative, the fresh one's unshadowed terms and ray
+            child = [dr.zeros(mi.UInt32, P), dr.zeros(mi.UInt32, P)]
+            err = [dr.zeros(mi.Float, P), dr.zeros(mi.Float, P)]
+            inten = [dr.zeros(mi.Color3f, P), dr.zeros(mi.Color3f, P)]
+            i_p = dr.zeros(mi.Color3f, P)
+            left_reuses = dr.zeros(mi.Bool, P)
+            mg = dr.zeros(mi.Color3f, P)
+            act = dr.zeros(mi.Bool, P)
+            ray = None
+            for ki, tree in enumerate(trees):
+                m = kind == ki
+                c = [dr.gather(mi.UInt32, tree.left, node, m),
+                     dr.gather(mi.UInt32, tree.right, node, m)]
+                lr = dr.gather(mi.UInt32, tree.rep, c[0], m) == \
+                    dr.gather(mi.UInt32, tree.rep, node, m)
+                j = dr.gather(mi.UInt32, tree.rep, dr.select(lr, c[1], c[0]), m)
+                mg_k, ray_k, act_k = light_terms(pts, point, tree.lights, j, m)
+                for s in range(2):
+                    child[s] = dr.select(m, c[s], child[s])
+                    err[s] = dr.select(m, self.bound(tree, pdata, point, c[s]), err[s])
+                    inten[s] = dr.select(m, dr.gather(mi.Color3f, tree.intensity, c[s], m),
+                                         inten[s])
+                i_p = dr.select(m, dr.gather(mi.Color3f, tree.intensity, node, m), i_p)
+                left_reuses |= m & lr
+                mg = dr.select(m, mg_k, mg)
+                act |= m & act_k
+                ray = ray_k if ray is None else dr.select(m, ray_k, ray)
+            if self.visibility:
+                rays += mi.UInt32(act)
+                act &= ~occluded(self.scene, ray, act)
+            fresh = dr.select(act, mg, 0.0)
+            mgv = [dr.select(left_reuses, mgv_p, fresh), dr.select(left_reuses, fresh, mgv_p)]
+            est = [mgv[0] * inten[0], mgv[1] * inten[1]]
+            total += mi.Color3d(est[0] + est[1] - mgv_p * i_p)
+            if total_rule:
+                bsum, nbig = _bound_add(bsum, nbig, err_p, False)
+                for s in range(2):
+                    bsum, nbig = _bound_add(bsum, nbig, err[s], True)
+            size += 1
+            nodes += 2
+            iters += 1
+            ids = [(child[s] << 2) | kind for s in range(2)]
+            count, heap = _heap_replace_top(heap, count, err[0], ids[0], mgv[0], err[0] > 0)
+            count, heap = _heap_push(heap, count, err[1], ids[1], mgv[1], err[1] > 0)
+            return total, bsum, nbig, count, size, nodes, rays, iters, heap
+
+        state = dr.while_loop((total, bsum, nbig, count, size, nodes, rays, iters, heap),
+                              cond, body, label="cut_loop")
+        total, bsum, nbig, count, size, nodes, rays, iters, heap = state
+        limited = over(total, bsum, nbig, count, size, heap)[1]
+        bound = mi.Float(_heap_sum(heap, count))   # (the cut's leaves have bound 0)
+        radiance = mi.Color3f(total)
+        dr.eval(radiance, bound, size, rays, nodes, iters, limited)
+        it = np.asarray(iters, np.int64)
+        counters["steps"] = int(it.max())
+        counters["shadow_rays_reused"] = int(it.sum())
+        counters["limited_points"] = int(dr.count(limited)[0])
+        counters["nodes_evaluated"] = int(dr.sum(nodes)[0])
+        counters["loop_lane_iterations"] = int(it.sum())
+        counters["loop_lane_slots"] = int(it.max()) * P
+        packet = np.arange(P) // LOOP_PACKET
+        counters["loop_packet_slots"] = int(np.maximum.reduceat(it, np.arange(0, P, LOOP_PACKET))
+                                            [packet].sum())
+        if self.visibility:
+            self._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
+        counters["shadow_rays"] = int(dr.sum(rays)[0])
+        return CutResult(radiance, bound, size, rays, nodes, {}, counters)
+
     def _exact_unbounded(self, pts, pdata, limited, radiance, bound, rays, counters) -> None:
         """Points whose BSDF has no bound (+inf) and whose cut stopped at ``max_cut_size``:
         their representatives' estimate has no guarantee at all (a glossy transmission
@@ -696,6 +859,84 @@ def over_cut(search: "CutSearch", pts: ShadingPoints, start: dict, total: "mi.Fl
 
 
 NCLASS = 32
+
+#: lanes of a SIMD packet, for the loop engine's utilization counters (AVX-512 on the LLVM
+#: backend: a packet iterates until its last lane is done)
+LOOP_PACKET = 16
+#: bounds above it are counted, not summed, in the loop engine's running sums
+BIG_BOUND = 1e30
+
+
+def _bound_add(bsum, nbig, err, add: bool) -> tuple:
+    """A bound added to (or taken from) a cut's running sum: bounds up to
+    :data:`BIG_BOUND` in ``bsum`` (Float64), larger ones (inf included) counted in
+    ``nbig`` (their sum would cancel the others' digits, inf - inf is NaN)."""
+    big = err > BIG_BOUND
+    n = mi.UInt32(big)
+    fin = dr.select(big, 0.0, mi.Float64(err))
+    return (bsum + fin, nbig + n) if add else (bsum - fin, nbig - n)
+
+
+def _heap_sum(heap: tuple, count) -> "mi.Float64":
+    """The sum of the bounds of the lanes' heaps (Float64)."""
+    def body(i, acc):
+        return i + 1, acc + mi.Float64(heap[0].read(i, i < count))
+    return dr.while_loop((dr.zeros(mi.UInt32, dr.width(count)),
+                          dr.zeros(mi.Float64, dr.width(count))),
+                         lambda i, acc: i < count, body, label="heap_sum")[1]
+
+
+def _heap_push(heap: tuple, count, err, ident, mgv, active) -> tuple:
+    """Insert (err, ident, mgv) into the lanes' max-heaps (local buffers of bounds, ids and
+    M G V, ``count`` entries) where ``active``; returns the new count and heap."""
+    active = mi.Bool(active)
+    i = dr.select(active, count, 0)
+
+    def cond(i, heap):
+        up = active & (i > 0)
+        return up & (heap[0].read((i - 1) >> 1, up) < err)
+
+    def body(i, heap):
+        par = (i - 1) >> 1
+        for b in heap:
+            b[i] = b[par]
+        return par, heap
+
+    i, heap = dr.while_loop((i, heap), cond, body, label="heap_push")
+    for b, v in zip(heap, (err, ident, mgv)):
+        b.write(v, i, active)
+    return count + mi.UInt32(active), heap
+
+
+def _heap_replace_top(heap: tuple, count, err, ident, mgv, active) -> tuple:
+    """Remove the lanes' largest entries (count >= 1), inserting (err, ident, mgv) in their
+    place where ``active``; returns the new count and heap."""
+    active = mi.Bool(active)
+    last = count - 1
+    x = [dr.select(active, v, b.read(last)) for b, v in zip(heap, (err, ident, mgv))]
+    count = dr.select(active, count, last)
+
+    def larger_child(i, heap):
+        l = 2 * i + 1
+        has_l, has_r = l < count, l + 1 < count
+        el, er = heap[0].read(l, has_l), heap[0].read(l + 1, has_r)
+        right = has_r & (er > el)
+        return dr.select(right, l + 1, l), has_l & (dr.select(right, er, el) > x[0])
+
+    def cond(i, heap):
+        return larger_child(i, heap)[1]
+
+    def body(i, heap):
+        c = larger_child(i, heap)[0]
+        for b in heap:
+            b[i] = b[c]
+        return c, heap
+
+    i, heap = dr.while_loop((dr.zeros(mi.UInt32, dr.width(count)), heap), cond, body,
+                            label="heap_sift")
+    for b, v in zip(heap, x):
+        b.write(v, i, count > 0)
+    return count, heap
 
 
 def _bound_class(err, max_err) -> "mi.UInt32":
