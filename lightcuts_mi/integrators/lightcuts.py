@@ -90,6 +90,10 @@ SCHEMA = Schema(
           "the quadtree subdivision"),
     Param("normal_deg", float, _IO.normal_deg, "reconstruction: largest angle between a "
           "block's corner normals"),
+    Param("cut_engine", str, "wavefront", "none (bounded): ``wavefront``, the search as "
+          "Dr.Jit kernels over (point, node) entries; ``loop``, one loop per point with its "
+          "cut in a max-heap by bound (:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`"
+          "). The other modes use the wavefront", choices=CutSearch.ENGINES),
     Param("error_threshold", float, 0.02, "relative error bound per node (Walter's 2%); 0 "
           "gives the exact VPL sum", minimum=0.0),
     Param("error_bound", str, "node", "``node``: Walter's rule, every node's bound within "
@@ -168,6 +172,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         super().__init__(props)
         v = self.params
         self.coherence = v["coherence"]
+        self.cut_engine = v["cut_engine"]
         self.error_threshold = v["error_threshold"]
         self.error_bound = v["error_bound"]
         self.max_cut_size = v["max_cut_size"]
@@ -275,6 +280,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                 self.cut_size if stochastic else self.max_cut_size,
                                 self.error_bound, visibility=not stochastic)
         self.search.ray_clock = self._ray_clock
+        if self.coherence == "none" and not stochastic:
+            self.search.engine = self.cut_engine
         sampler = StochasticEstimator(
             self.search, scene, self.standins, self._near_mis, self._leaf_of_emitter,
             self.mis_heuristic, self.max_depth if self.indirect == "paths" else 0,
@@ -355,6 +362,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "estimator": self.estimator,
             "indirect": self.indirect,
             "mis": bool(self.estimator == "stochastic" and self.mis),
+            "cut_engine": self.search.engine,
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
@@ -363,6 +371,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
         })
         if self._ray_clock is not None:
             self.stats["time_rays_s"] = self._ray_clock.seconds
+        if c.get("loop_lane_slots"):   # (the loop engine's active lanes over all)
+            self.stats["loop_lane_utilization"] = c["loop_lane_iterations"] / c["loop_lane_slots"]
+            self.stats["loop_packet_utilization"] = \
+                c["loop_lane_iterations"] / c["loop_packet_slots"]
         if self._strategy_stats:   # (none has no statistics of its own)
             self.stats[self.coherence] = self.strategy.summary(dict(self._strategy_stats))
         stochastic = self.estimator == "stochastic"   # (its cuts are capped by design)
