@@ -384,7 +384,8 @@ class CutSearch:
         sum falls as the cut is refined) or its cut is at ``max_cut_size``.
         """
         if self.engine == "loop" and start is None and policy is None and not keep_cuts \
-                and threshold_scale == 1.0 and final_check and self.ray_clock is None:
+                and threshold_scale == 1.0 and final_check and self.ray_clock is None \
+                and self.max_cut_size <= LOOP_MAX_CUT:
             return self.search_loop(pts, pdata)
         P = pts.count
         counters = new_counters()
@@ -619,7 +620,8 @@ class CutSearch:
         tree's kind (one shadow ray per iteration for all of them).
 
         Its rays are inside the loop's kernel and cannot be timed alone: with a
-        :attr:`ray_clock`, :meth:`search` uses the wavefront. Counters: those of
+        :attr:`ray_clock`, :meth:`search` uses the wavefront; so it does for a
+        ``max_cut_size`` above :data:`LOOP_MAX_CUT`. Counters: those of
         :data:`COUNTERS` (``steps``: the loop's iterations, the most of any lane) and
         ``loop_lane_iterations`` (the lanes' iterations, summed), ``loop_lane_slots``
         (lanes times the batch's iterations) and ``loop_packet_slots`` (per SIMD packet of
@@ -633,10 +635,11 @@ class CutSearch:
                              counters=counters)
         pdata = self.point_data(pts) if pdata is None else pdata
         dr.eval(pdata)
-        kinds = list(self.trees)
-        trees = [self.trees[k] for k in kinds]
-        if len(trees) > 4 or max(dr.width(t.rep) for t in trees) > (1 << 30):
-            raise ValueError("search_loop: at most 4 light kinds of 2^30 nodes each")
+        trees = list(self.trees.values())
+        if len(trees) > 4 or max(dr.width(t.rep) for t in trees) > (1 << 30) or \
+                self.max_cut_size > LOOP_MAX_CUT:
+            raise ValueError(f"search_loop: at most 4 light kinds of 2^30 nodes each and "
+                             f"max_cut_size <= {LOOP_MAX_CUT}")
         point = dr.arange(mi.UInt32, P)
         eps = dr.opaque(mi.Float, self.error_threshold)
         max_cut = dr.opaque(mi.UInt32, self.max_cut_size)
@@ -649,29 +652,28 @@ class CutSearch:
 
         # the roots: evaluated as the wavefront enters them
         total = dr.zeros(mi.Color3d, P)
-        bsum = dr.zeros(mi.Float64, P)
-        nbig = dr.zeros(mi.UInt32, P)
+        acc = (dr.zeros(mi.Float64, P), dr.zeros(mi.UInt32, P), dr.zeros(mi.Float64, P))
         count = dr.zeros(mi.UInt32, P)
         size = dr.zeros(mi.UInt32, P)
         rays = dr.zeros(mi.UInt32, P)
         for ki, tree in enumerate(trees):
-            root = dr.full(mi.UInt32, tree.root, P)
+            root = dr.opaque(mi.UInt32, tree.root, P)   # (a literal: a kernel per tree)
             e, traced = self.evaluate(tree, pts, pdata, point, root)
             total += mi.Color3d(e.est)
             size += 1
             rays += traced
-            bsum, nbig = _bound_add(bsum, nbig, e.err, True)
+            acc = _bound_add(acc, e.err, True)
             count, heap = _heap_push(heap, count, e.err, (root << 2) | ki, e.mgv, e.err > 0)
         nodes = mi.UInt32(size)
         iters = dr.zeros(mi.UInt32, P)
 
-        def over(total, bsum, nbig, count, size, heap):
+        def over(total, acc, count, size, heap):
             """Whether the cut is refined further, and whether it stopped short of the rule
             (limited) if it is not."""
             top = heap[0].read(0, count > 0)
             if total_rule:
                 tot = dr.maximum(mi.Float(_mean(total)), 0.0)
-                rule = (nbig > 0) | (bsum > mi.Float64(eps * tot))
+                rule = (acc[1] > 0) | (acc[0] > mi.Float64(eps * tot))
                 go = rule & (top > eps * tot * self.MIN_SCALE)
             else:
                 rule = go = top > self._cutoff(eps, total, 1.0)
@@ -679,10 +681,10 @@ class CutSearch:
             go = go & rule & (size < max_cut)
             return go, rule & ~go
 
-        def cond(total, bsum, nbig, count, size, nodes, rays, iters, heap):
-            return over(total, bsum, nbig, count, size, heap)[0]
+        def cond(total, acc, count, size, nodes, rays, iters, heap):
+            return over(total, acc, count, size, heap)[0]
 
-        def body(total, bsum, nbig, count, size, nodes, rays, iters, heap):
+        def body(total, acc, count, size, nodes, rays, iters, heap):
             err_p = heap[0][0]
             id_p = heap[1][0]
             mgv_p = heap[2][0]
@@ -723,21 +725,26 @@ class CutSearch:
             est = [mgv[0] * inten[0], mgv[1] * inten[1]]
             total += mi.Color3d(est[0] + est[1] - mgv_p * i_p)
             if total_rule:
-                bsum, nbig = _bound_add(bsum, nbig, err_p, False)
+                acc = _bound_add(acc, err_p, False)
                 for s in range(2):
-                    bsum, nbig = _bound_add(bsum, nbig, err[s], True)
+                    acc = _bound_add(acc, err[s], True)
             size += 1
             nodes += 2
             iters += 1
             ids = [(child[s] << 2) | kind for s in range(2)]
             count, heap = _heap_replace_top(heap, count, err[0], ids[0], mgv[0], err[0] > 0)
             count, heap = _heap_push(heap, count, err[1], ids[1], mgv[1], err[1] > 0)
-            return total, bsum, nbig, count, size, nodes, rays, iters, heap
+            if total_rule:   # a running sum within its rounding error of the rule: again
+                tot = dr.maximum(mi.Float(_mean(total)), 0.0)
+                unsure = (acc[1] == 0) & (dr.abs(acc[0] - mi.Float64(eps * tot)) <= acc[2])
+                acc = (dr.select(unsure, _heap_sum(heap, count, unsure), acc[0]), acc[1],
+                       dr.select(unsure, 0.0, acc[2]))
+            return total, acc, count, size, nodes, rays, iters, heap
 
-        state = dr.while_loop((total, bsum, nbig, count, size, nodes, rays, iters, heap),
+        state = dr.while_loop((total, acc, count, size, nodes, rays, iters, heap),
                               cond, body, label="cut_loop")
-        total, bsum, nbig, count, size, nodes, rays, iters, heap = state
-        limited = over(total, bsum, nbig, count, size, heap)[1]
+        total, acc, count, size, nodes, rays, iters, heap = state
+        limited = over(total, acc, count, size, heap)[1]
         bound = mi.Float(_heap_sum(heap, count))   # (the cut's leaves have bound 0)
         radiance = mi.Color3f(total)
         dr.eval(radiance, bound, size, rays, nodes, iters, limited)
@@ -863,27 +870,35 @@ NCLASS = 32
 #: lanes of a SIMD packet, for the loop engine's utilization counters (AVX-512 on the LLVM
 #: backend: a packet iterates until its last lane is done)
 LOOP_PACKET = 16
+#: the loop engine's largest max_cut_size: each lane's heap is local memory, on the stack
+#: of the LLVM backend's threads (20 bytes an entry per lane: 2.6 MB per AVX-512 packet)
+LOOP_MAX_CUT = 8192
 #: bounds above it are counted, not summed, in the loop engine's running sums
 BIG_BOUND = 1e30
 
 
-def _bound_add(bsum, nbig, err, add: bool) -> tuple:
-    """A bound added to (or taken from) a cut's running sum: bounds up to
-    :data:`BIG_BOUND` in ``bsum`` (Float64), larger ones (inf included) counted in
-    ``nbig`` (their sum would cancel the others' digits, inf - inf is NaN)."""
+def _bound_add(acc: tuple, err, add: bool) -> tuple:
+    """A bound added to (or taken from) a cut's running sum ``acc = (bsum, nbig, drift)``:
+    bounds up to :data:`BIG_BOUND` in ``bsum`` (Float64), larger ones (inf included)
+    counted in ``nbig`` (inf - inf is NaN); ``drift`` bounds the sum's rounding error (a
+    large bound added and taken away leaves its own behind)."""
+    bsum, nbig, drift = acc
     big = err > BIG_BOUND
     n = mi.UInt32(big)
     fin = dr.select(big, 0.0, mi.Float64(err))
-    return (bsum + fin, nbig + n) if add else (bsum - fin, nbig - n)
+    bsum, nbig = (bsum + fin, nbig + n) if add else (bsum - fin, nbig - n)
+    return bsum, nbig, drift + (fin + dr.abs(bsum)) * 2.3e-16
 
 
-def _heap_sum(heap: tuple, count) -> "mi.Float64":
-    """The sum of the bounds of the lanes' heaps (Float64)."""
+def _heap_sum(heap: tuple, count, active=True) -> "mi.Float64":
+    """The sum of the bounds of the lanes' heaps (Float64; 0 where not ``active``)."""
+    active = mi.Bool(active)
+
     def body(i, acc):
         return i + 1, acc + mi.Float64(heap[0].read(i, i < count))
     return dr.while_loop((dr.zeros(mi.UInt32, dr.width(count)),
                           dr.zeros(mi.Float64, dr.width(count))),
-                         lambda i, acc: i < count, body, label="heap_sum")[1]
+                         lambda i, acc: active & (i < count), body, label="heap_sum")[1]
 
 
 def _heap_push(heap: tuple, count, err, ident, mgv, active) -> tuple:

@@ -1,0 +1,148 @@
+"""The loop engine (``CutSearch.search_loop``, ``cut_engine="loop"``) against the wavefront
+and the brute-force sum over the same VPLs."""
+import os
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from conftest import SCENES, VARIANT, cbox
+from lightcuts_mi.cutsearch import CutSearch, over_cut
+from lightcuts_mi.scene_io import load_scene
+from lightcuts_mi.shading import camera_pass
+from test_kernel_cache import _compiled
+from test_lightcuts import SCENE_VPLS
+
+RES = (24, 24)
+
+
+def _searches(name, threshold=0.02, max_cut=1000, error_bound="node", res=RES, **vpls):
+    """The scene's shading points (first delta depth), its VPLs' integrator and a search."""
+    scene = load_scene(os.path.join(SCENES, name), res=res)
+    lc = mi.load_dict({"type": "lightcuts", **(vpls or SCENE_VPLS[name])})
+    v = lc.vpls(scene)
+    cam = camera_pass(scene, scene.sensors()[0], 0, 1, 6)
+    search = CutSearch(scene, lc.trees, lc.materials, threshold, max_cut, error_bound)
+    return scene, lc, v, cam, search
+
+
+@pytest.mark.parametrize("name", sorted(SCENE_VPLS))
+def test_loop_refines_as_the_wavefront_and_meets_the_rule(name):
+    """The same rule: the loop's node count is the wavefront's less the nodes the wavefront
+    refined needlessly (it refines every node over the threshold of the step's running
+    total; the loop pops the largest bound first and checks it against the current
+    total, as Walter's priority queue), within 2%; the radiance within the threshold."""
+    _, _, _, cam, search = _searches(name)
+    pts = cam.points[0]
+    wave = search.search(pts, keep_cuts=True)
+    loop = search.search_loop(pts)
+    nw, nl = wave.counters["nodes_evaluated"], loop.counters["nodes_evaluated"]
+    # nodes of the wavefront's cuts whose parent meets the threshold of the final total
+    needless = int(np.array(over_cut(search, pts, {k: (e.point, e.node)
+                                                   for k, e in wave.cuts.items()},
+                                     wave.radiance_mean())).sum())
+    assert nl <= nw * 1.02 and abs(nl - (nw - needless)) <= 0.02 * nw, (nw, nl, needless)
+    assert loop.counters["shadow_rays"] + loop.counters["shadow_rays_reused"] <= nl
+    assert np.array(loop.cut_size).max() <= 1000
+    a, b = np.array(wave.radiance).mean(0), np.array(loop.radiance).mean(0)
+    lit = a > 1e-3 * a.mean()
+    assert np.median(np.abs(a - b)[lit] / a[lit]) < 0.02
+    # the bound holds: every unlimited point's loop cut bounds its error (vs. the wavefront's
+    # estimate within both cuts' bounds)
+    assert np.all(np.abs(a - b) <= np.array(wave.bound) + np.array(loop.bound) + 1e-5 * a.max())
+
+
+@pytest.mark.parametrize("name", sorted(SCENE_VPLS))
+def test_loop_error_within_threshold_of_the_brute_force_sum(name):
+    """The accuracy gates of test_lightcuts on the loop's radiance."""
+    scene, lc, vpls, cam, search = _searches(name, res=(32, 32))
+    bf = mi.load_dict({"type": "vpl", **SCENE_VPLS[name]})
+    bf.begin_shading(scene, vpls, cam)
+    lcs, bfs, bounds = [], [], []
+    for pts in cam.points:
+        r = search.search_loop(pts)
+        lcs.append(np.array(r.radiance).mean(0))
+        bfs.append(np.array(bf.shade_points(scene, vpls, pts)).mean(0))
+        bounds.append(np.array(r.bound))
+    L, B, bound = map(np.concatenate, (lcs, bfs, bounds))
+    lit = B > 1e-3 * B.mean()
+    rel = np.abs(L - B)[lit] / B[lit]
+    assert np.all(np.abs(L - B) <= bound * (1 + 1e-3) + 1e-5 * B.max())
+    assert rel.mean() < 0.022, rel.mean()
+    assert np.mean(rel <= 0.04) >= 0.95
+    assert np.mean(rel <= 0.02) >= 0.5
+
+
+def test_loop_zero_threshold_is_the_brute_force_sum():
+    _, _, _, cam, search = _searches("glossy_delta.xml", threshold=0.0, max_cut=4096,
+                                     res=(16, 16), area_vpls=256, indirect_vpls=256)
+    pts = cam.points[0]
+    a = np.array(search.search(pts).radiance)
+    b = np.array(search.search_loop(pts).radiance)
+    np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-6 * a.max())
+
+
+def test_loop_total_error_bound_and_max_cut_size():
+    """``error_bound="total"``: each unlimited point's bounds sum to at most the threshold
+    times its total; a small ``max_cut_size`` caps every cut and counts the points."""
+    _, _, _, cam, search = _searches("courtyard.xml", error_bound="total", max_cut=4000,
+                                     res=(24, 18), area_vpls=512, env_vpls=256,
+                                     indirect_vpls=1024)
+    pts = cam.points[0]
+    r = search.search_loop(pts)
+    bound, total = np.array(r.bound), np.array(r.radiance_mean())
+    assert r.counters["limited_points"] == 0
+    assert np.all(bound <= 0.02 * total * (1 + 1e-4) + 1e-12)
+    w = search.search(pts)
+    nw, nl = w.counters["nodes_evaluated"], r.counters["nodes_evaluated"]
+    assert 0.9 * nw <= nl <= 1.02 * nw, (nw, nl)
+    search.max_cut_size = 8
+    small = search.search_loop(pts)
+    assert np.array(small.cut_size).max() == 8
+    assert small.counters["limited_points"] > 0.5 * pts.count
+
+
+def test_loop_is_deterministic_and_guards_empty_batches():
+    _, _, _, cam, search = _searches("point_spot.xml")
+    pts = cam.points[0]
+    a, b = search.search_loop(pts), search.search_loop(pts)
+    for f in ("radiance", "bound", "cut_size", "rays", "nodes"):
+        assert np.array_equal(np.array(getattr(a, f)), np.array(getattr(b, f))), f
+    empty = search.search_loop(pts.take(dr.zeros(mi.UInt32, 0)))
+    assert dr.width(empty.radiance) == 0 and empty.counters["nodes_evaluated"] == 0
+
+
+def test_cut_engine_parameter_renders_with_the_loop():
+    """``cut_engine="loop"``: coherence none renders with the loop (its lane statistics);
+    the image is the wavefront's within the threshold; other modes keep the wavefront."""
+    scene = load_scene(cbox(), res=(24, 24))
+    params = {"type": "lightcuts", "area_vpls": 512, "indirect_vpls": 1024}
+    wave = mi.load_dict(params)
+    loop = mi.load_dict({**params, "cut_engine": "loop"})
+    iw, il = (np.array(i.render(scene, scene.sensors()[0], seed=0, spp=1)) for i in (wave, loop))
+    assert loop.stats["cut_engine"] == "loop" and wave.stats["cut_engine"] == "wavefront"
+    assert 0 < loop.stats["loop_packet_utilization"] <= 1
+    assert loop.stats["loop_lane_utilization"] <= loop.stats["loop_packet_utilization"]
+    assert abs(loop.stats["nodes_evaluated"] / wave.stats["nodes_evaluated"] - 1) < 0.05
+    a, b = iw.mean(2), il.mean(2)
+    lit = a > 1e-3 * a.mean()
+    assert np.mean(np.abs(a - b)[lit] / a[lit]) < 0.02
+    spatial = mi.load_dict({**params, "coherence": "spatial", "cut_engine": "loop"})
+    spatial.render(scene, scene.sensors()[0], seed=0, spp=1)
+    assert spatial.stats["cut_engine"] == "wavefront"
+    with pytest.raises(Exception, match="cut_engine.*wavefront, loop"):
+        mi.load_dict({**params, "cut_engine": "heap"})
+
+
+@pytest.mark.skipif(not VARIANT.startswith("llvm"), reason="checked on the LLVM backend")
+def test_loop_renders_after_the_first_compile_no_kernels():
+    """The loop's numbers that change per batch or tree (the root, the threshold, the cap)
+    reach its kernel as opaque values: later renders reuse the compiled kernels."""
+    scene = load_scene(os.path.join(SCENES, "courtyard.xml"), res=(80, 60))
+    integ = mi.load_dict({"type": "lightcuts", "cut_engine": "loop", "area_vpls": 256,
+                          "env_vpls": 256, "indirect_vpls": 1024})
+    for seed in range(2):
+        _compiled(integ, scene, seed)
+    later = [_compiled(integ, scene, seed) for seed in (5, 9)]
+    assert all(len(c) <= 2 for c in later), later
