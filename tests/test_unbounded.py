@@ -45,8 +45,9 @@ class _Phong(mi.BSDF):
 mi.register_bsdf("test_phong", lambda props: _Phong(props))
 
 
-@pytest.mark.parametrize("coherence", ["none", "spatial"])
-def test_unbounded_bsdf_points_are_exact_at_max_cut_size(tmp_path, coherence):
+@pytest.mark.parametrize("coherence, engine", [("none", "wavefront"), ("spatial", "wavefront"),
+                                               ("none", "loop")])
+def test_unbounded_bsdf_points_are_exact_at_max_cut_size(tmp_path, coherence, engine):
     xml = open(os.path.join(SCENES, "cbox_area.xml")).read()
     assert "<bsdf" in xml
     # every material of the Cornell box becomes the unknown glossy lobe
@@ -61,7 +62,7 @@ def test_unbounded_bsdf_points_are_exact_at_max_cut_size(tmp_path, coherence):
     params = {"area_vpls": 2048, "indirect_vpls": 0}
     bf = np.array(mi.load_dict({"type": "vpl", **params}).render(scene, seed=0, spp=1))
     integ = mi.load_dict({"type": "lightcuts", "max_cut_size": 400, "coherence": coherence,
-                          **params})
+                          "cut_engine": engine, **params})
     with pytest.warns(UserWarning, match=r"no error bound is known for the BSDF.*\(\d+ points\)"):
         img = np.array(integ.render(scene, seed=0, spp=1))
     s = integ.stats
