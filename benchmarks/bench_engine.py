@@ -25,6 +25,15 @@ ray clock renders once more with ``time_rays=true`` (its shadow rays traced in k
 their own, timed), and the share is their time over the (unclocked) render time; the old
 commit traces the same rays (equal counts), so their time over its render time is its
 share.
+``--old-params``/``--new-params`` (JSON) add parameters to one side only: two engines of
+one checkout side by side, e.g. ``--old . --new . --modes none --new-params
+'{"cut_engine": "loop"}'``. The loop engine's rays are inside its kernel and cannot be
+clocked (a clocked render uses the wavefront: its ``ray_share`` is then the wavefront's
+rays, within 2% of the loop's, over the loop's render time); ``--rays-twice`` renders once
+more with every shadow ray traced twice (the second one a hair shorter, so that it is not
+the same operation), and ``ray_share_2x`` is the extra time over the render time: the rays'
+share inside any engine's kernels. ``lane_util``/``packet_util``: the loop's active lanes
+over the batch's lanes (resp. its SIMD packets' lanes) times their iterations.
 ``ray_share_est`` beside it is the older estimate, shadow rays times the cost of rays to
 random lights (``bench.shadow_ray_cost``): it overstates the share, those rays are costlier
 than a cut's.
@@ -54,7 +63,7 @@ COMPAT = {"*": {"error_bound": "node", "max_cut_size": 1000, "fresh_vpls": False
           "spatial": {"coarsen_start_cuts": False}}
 STATS = ("time_total_s", "time_vpls_s", "time_prepare_s", "time_camera_s", "time_shading_s",
          "time_cpu_s", "shadow_rays", "nodes_evaluated", "avg_cut_size", "cut_limited_points",
-         "vpls_total")
+         "vpls_total", "cut_engine", "loop_lane_utilization", "loop_packet_utilization")
 
 
 # ----------------------------------------------------------------------------- child
@@ -130,6 +139,27 @@ def child(job: dict) -> dict:
         mi.render(scene, integrator=clocked, spp=job.get("spp", 1), seed=0)
         out["time_rays_s"] = clocked.stats["time_rays_s"]
         out["clocked_total_s"] = clocked.stats["time_total_s"]
+    if job.get("rays_twice"):   # every shadow ray traced twice: the rays' time in the kernels
+        from lightcuts_mi import cutsearch
+
+        once = cutsearch.occluded
+
+        def twice(scene_, ray, active, clock=None):
+            shorter = mi.Ray3f(ray)
+            shorter.maxt = ray.maxt * (1 - 1e-6)
+            return once(scene_, ray, active, clock) | once(scene_, shorter, active, clock)
+        cutsearch.occluded = twice
+        try:
+            integ2 = make()
+            mi.render(scene, integrator=integ2, spp=1, seed=0)   # (its kernels compiled)
+            integ2 = make()
+            dr.sync_thread()
+            t0 = time.perf_counter()
+            dr.eval(mi.render(scene, integrator=integ2, spp=job.get("spp", 1), seed=0))
+            dr.sync_thread()
+            out["rays_twice_s"] = time.perf_counter() - t0
+        finally:
+            cutsearch.occluded = once
     out["clusters"] = integ.stats.get("spatial", {}).get("clusters")
     img = np.array(img)[..., :3]
     out["image_mean"] = float(img.mean())
@@ -186,7 +216,13 @@ def summarize(runs: list[dict], t_ray: float) -> dict:
     med = lambda k: statistics.median(r[k] for r in runs)  # noqa: E731
     s = {k: med(k) for k in ("wall_s", "cpu_s", "time_vpls_s", "time_prepare_s", "time_camera_s",
                              "time_shading_s")}
-    s.update({k: runs[0][k] for k in ("shadow_rays", "nodes_evaluated", "vpl_sha")})
+    s.update({k: runs[0][k] for k in ("shadow_rays", "nodes_evaluated", "vpl_sha",
+                                      "cut_engine", "avg_cut_size", "cut_limited_points")})
+    s["lane_util"] = runs[0].get("loop_lane_utilization")
+    s["packet_util"] = runs[0].get("loop_packet_utilization")
+    if all("rays_twice_s" in r for r in runs):
+        s["rays_twice_s"] = med("rays_twice_s")
+        s["ray_share_2x"] = (s["rays_twice_s"] - s["wall_s"]) / s["wall_s"]
     s["counts_stable"] = len({(r["shadow_rays"], r["nodes_evaluated"]) for r in runs}) == 1
     s["ray_share_est"] = s["shadow_rays"] * t_ray / s["wall_s"]
     if all("time_rays_s" in r for r in runs):
@@ -210,6 +246,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
                    help=f"VPL parameters as JSON (default: the Room's, {json.dumps(VPLS)})")
     p.add_argument("--ray-cost-rays", type=int, default=1 << 20)
     p.add_argument("--no-compat", action="store_true", help="the new commit's own defaults")
+    p.add_argument("--old-params", type=json.loads, default={},
+                   help="integrator parameters (JSON) of the old side only")
+    p.add_argument("--new-params", type=json.loads, default={},
+                   help="integrator parameters (JSON) of the new side only")
+    p.add_argument("--rays-twice", action="store_true",
+                   help="one more render per run with every shadow ray traced twice")
     p.add_argument("-o", "--output", help="rows as JSON (or .csv)")
     args = p.parse_args(argv)
     if args.child:
@@ -221,7 +263,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     trees = {"old": checkout(args.old), "new": checkout(args.new)}
     scene = os.path.abspath(args.scene)
     print(f"old {trees['old'][1]} ({trees['old'][0]})\nnew {trees['new'][1]}\nscene {scene}  "
-          f"VPLs {args.vpls}  spp {args.spp}\nnew-commit compat: {'off' if args.no_compat else COMPAT}", flush=True)
+          f"VPLs {args.vpls}  spp {args.spp}\nold params {args.old_params}  new params "
+          f"{args.new_params}\nnew-commit compat: {'off' if args.no_compat else COMPAT}", flush=True)
     tmp = tempfile.mkdtemp(prefix="bench_engine_")
     rows: list[dict] = []
     try:
@@ -239,10 +282,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
                         bounded = MODES[m].get("estimator", "bounded") == "bounded"
                         compat = {} if c == "old" or args.no_compat or not bounded else \
                             {**COMPAT["*"], **COMPAT.get(MODES[m]["coherence"], {})}
-                        params = {**args.vpls, **MODES[m], **compat}
+                        params = {**args.vpls, **MODES[m], **compat,
+                                  **(args.old_params if c == "old" else args.new_params)}
                         runs[c, m].append(spawn({
                             "kind": "render", "tree": trees[c][0], "scene": scene, "res": wh,
                             "params": params, "emitters": probe["emitters"], "spp": args.spp,
+                            "rays_twice": args.rays_twice,
                             "prefix": os.path.join(tmp, f"{res}_{m}_{c}_{r}")}))
                         got = runs[c, m][-1]
                         print(f"  round {r} {m:>18} {c}: " + (f"skipped ({got['skipped']})"
@@ -261,7 +306,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                                speedup_cpu=o["cpu_s"] / n["cpu_s"],
                                same_counts=(o["nodes_evaluated"], o["shadow_rays"]) ==
                                (n["nodes_evaluated"], n["shadow_rays"]),
-                               same_vpls=o["vpl_sha"] == n["vpl_sha"])
+                               same_vpls=o["vpl_sha"] == n["vpl_sha"],
+                               nodes_ratio=n["nodes_evaluated"] / o["nodes_evaluated"],
+                               rays_ratio=n["shadow_rays"] / o["shadow_rays"])
                     row["img_rel_mean"], row["img_rel_max"] = image_diff(
                         os.path.join(tmp, f"{res}_{m}_new_0.npy"),
                         os.path.join(tmp, f"{res}_{m}_old_0.npy"))
@@ -277,6 +324,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
             print_rows(here, cols=("mode", *(f"{c}_time_{ph}_s" for ph in ("vpls", "prepare",
                                                                          "camera", "shading")
                                              for c in ("old", "new"))), widths={"mode": 18})
+            print_rows(here, cols=("mode", "old_cut_engine", "new_cut_engine", "old_ray_share_2x",
+                                   "new_ray_share_2x", "new_lane_util", "new_packet_util",
+                                   "nodes_ratio", "rays_ratio"), widths={"mode": 18})
             print_rows(here, cols=("mode", "old_nodes_evaluated", "new_nodes_evaluated",
                                    "old_shadow_rays", "new_shadow_rays", "same_counts",
                                    "same_vpls", "img_rel_mean", "img_rel_max", "note"),
