@@ -609,7 +609,8 @@ class CutSearch:
 
         Each lane holds its point's cut in local memory, a max-heap by error bound of at
         most ``max_cut_size`` entries over the nodes of every tree (an entry: the bound,
-        the node and its kind's index, the representative's ``M G V``); nodes whose bound
+        the node and its kind's index, the representative's ``M G V``: the heap orders
+        bounds and slots, the slots hold the rest); nodes whose bound
         is 0 (leaves) are in the cut's total and size but not in the heap. An iteration
         pops the largest bound and, while it is above the cutoff (``error_bound="node"``;
         with ``"total"``: while the heap's bounds sum to more than ``eps`` times the total
@@ -640,15 +641,21 @@ class CutSearch:
                 self.max_cut_size > LOOP_MAX_CUT:
             raise ValueError(f"search_loop: at most 4 light kinds of 2^30 nodes each and "
                              f"max_cut_size <= {LOOP_MAX_CUT}")
-        point = dr.arange(mi.UInt32, P)
+        # lanes run in the order of interleaved packets of neighbouring points: the
+        # kernel's blocks (one per core for a batch of up to 32K points a core) get
+        # every part of the image, a packet its neighbours (similar cuts)
+        lane_point = _interleaved(P)
+        point = u32(lane_point)
         eps = dr.opaque(mi.Float, self.error_threshold)
         max_cut = dr.opaque(mi.UInt32, self.max_cut_size)
         total_rule = self.error_bound == "total"
         K = self.max_cut_size + 2   # (a heap's children are read past its end, masked)
-        h_err = dr.alloc_local(mi.Float, K)
-        h_id = dr.alloc_local(mi.UInt32, K)
-        h_mgv = dr.alloc_local(mi.Color3f, K)
-        heap = (h_err, h_id, h_mgv)
+        # the heap orders (bound, slot) pairs; a slot holds its node's id and M G V (a sift
+        # moves 8 bytes an entry). The roots take slots 0..kinds-1, the left child of a
+        # refined node its parent's slot, the right one the next free one
+        heap = (dr.alloc_local(mi.Float, K), dr.alloc_local(mi.UInt32, K))
+        slots = (dr.alloc_local(mi.UInt32, K), dr.alloc_local(mi.Color3f, K))
+        n_roots = len(trees)
 
         # the roots: evaluated as the wavefront enters them
         total = dr.zeros(mi.Color3d, P)
@@ -663,7 +670,9 @@ class CutSearch:
             size += 1
             rays += traced
             acc = _bound_add(acc, e.err, True)
-            count, heap = _heap_push(heap, count, e.err, (root << 2) | ki, e.mgv, e.err > 0)
+            slots[0][ki] = (root << 2) | ki
+            slots[1][ki] = e.mgv
+            count, heap = _heap_push(heap, count, (e.err, mi.UInt32(ki)), e.err > 0)
         nodes = mi.UInt32(size)
         iters = dr.zeros(mi.UInt32, P)
 
@@ -681,13 +690,14 @@ class CutSearch:
             go = go & rule & (size < max_cut)
             return go, rule & ~go
 
-        def cond(total, acc, count, size, nodes, rays, iters, heap):
+        def cond(total, acc, count, size, nodes, rays, iters, heap, slots):
             return over(total, acc, count, size, heap)[0]
 
-        def body(total, acc, count, size, nodes, rays, iters, heap):
+        def body(total, acc, count, size, nodes, rays, iters, heap, slots):
             err_p = heap[0][0]
-            id_p = heap[1][0]
-            mgv_p = heap[2][0]
+            slot_p = heap[1][0]
+            id_p = slots[0][slot_p]
+            mgv_p = slots[1][slot_p]
             kind, node = id_p & 3, id_p >> 2
             # per kind, on its lanes: the children, which one reuses the parent's
             # representative, the fresh one's unshadowed terms and ray
@@ -730,25 +740,34 @@ class CutSearch:
                     acc = _bound_add(acc, err[s], True)
             size += 1
             nodes += 2
+            slot = [slot_p, n_roots + iters]
+            for s in range(2):
+                slots[0].write((child[s] << 2) | kind, slot[s], err[s] > 0)
+                slots[1].write(mgv[s], slot[s], err[s] > 0)
             iters += 1
-            ids = [(child[s] << 2) | kind for s in range(2)]
-            count, heap = _heap_replace_top(heap, count, err[0], ids[0], mgv[0], err[0] > 0)
-            count, heap = _heap_push(heap, count, err[1], ids[1], mgv[1], err[1] > 0)
+            count, heap = _heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0)
+            count, heap = _heap_push(heap, count, (err[1], slot[1]), err[1] > 0)
             if total_rule:   # a running sum within its rounding error of the rule: again
                 tot = dr.maximum(mi.Float(_mean(total)), 0.0)
                 unsure = (acc[1] == 0) & (dr.abs(acc[0] - mi.Float64(eps * tot)) <= acc[2])
                 acc = (dr.select(unsure, _heap_sum(heap, count, unsure), acc[0]), acc[1],
                        dr.select(unsure, 0.0, acc[2]))
-            return total, acc, count, size, nodes, rays, iters, heap
+            return total, acc, count, size, nodes, rays, iters, heap, slots
 
-        state = dr.while_loop((total, acc, count, size, nodes, rays, iters, heap),
+        state = dr.while_loop((total, acc, count, size, nodes, rays, iters, heap, slots),
                               cond, body, label="cut_loop")
-        total, acc, count, size, nodes, rays, iters, heap = state
+        total, acc, count, size, nodes, rays, iters, heap, slots = state
         limited = over(total, acc, count, size, heap)[1]
         bound = mi.Float(_heap_sum(heap, count))   # (the cut's leaves have bound 0)
         radiance = mi.Color3f(total)
-        dr.eval(radiance, bound, size, rays, nodes, iters, limited)
-        it = np.asarray(iters, np.int64)
+        dr.eval(radiance, bound, size, rays, nodes, iters, limited)   # (one kernel)
+        it = np.asarray(iters, np.int64)   # (in the lanes' order)
+        lane_of = np.empty(P, np.int64)
+        lane_of[lane_point] = np.arange(P)
+        lane_of = u32(lane_of)
+        radiance, bound, size, rays, nodes, limited = (
+            dr.gather(type(v), v, lane_of) for v in (radiance, bound, size, rays, nodes, limited))
+        dr.eval(radiance, bound, size, rays, nodes, limited)
         counters["steps"] = int(it.max())
         counters["shadow_rays_reused"] = int(it.sum())
         counters["limited_points"] = int(dr.count(limited)[0])
@@ -877,6 +896,20 @@ LOOP_MAX_CUT = 8192
 BIG_BOUND = 1e30
 
 
+def _interleaved(n: int, packet: int = LOOP_PACKET, groups: int = 64) -> np.ndarray:
+    """A permutation of ``range(n)`` by packets of ``packet`` consecutive points: packet q
+    of the points goes to the lanes of class ``q % groups``, the classes one after the
+    other (a partial last packet last), so any contiguous half (quarter, ...) of the lanes
+    holds packets from all over the batch."""
+    npk = -(-n // packet)
+    q = np.arange(npk)
+    key = (q % groups) * npk + q // groups
+    if n % packet:
+        key[-1] = groups * npk
+    lanes = (np.argsort(key, kind="stable")[:, None] * packet + np.arange(packet)).ravel()
+    return lanes[lanes < n]
+
+
 def _bound_add(acc: tuple, err, add: bool) -> tuple:
     """A bound added to (or taken from) a cut's running sum ``acc = (bsum, nbig, drift)``:
     bounds up to :data:`BIG_BOUND` in ``bsum`` (Float64), larger ones (inf included)
@@ -901,9 +934,10 @@ def _heap_sum(heap: tuple, count, active=True) -> "mi.Float64":
                          lambda i, acc: active & (i < count), body, label="heap_sum")[1]
 
 
-def _heap_push(heap: tuple, count, err, ident, mgv, active) -> tuple:
-    """Insert (err, ident, mgv) into the lanes' max-heaps (local buffers of bounds, ids and
-    M G V, ``count`` entries) where ``active``; returns the new count and heap."""
+def _heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
+    """Insert ``entry`` (a value per buffer, the first the key) into the lanes' max-heaps
+    (local buffers, ``count`` entries) where ``active``; returns the new count and heap."""
+    err = entry[0]
     active = mi.Bool(active)
     i = dr.select(active, count, 0)
 
@@ -918,17 +952,17 @@ def _heap_push(heap: tuple, count, err, ident, mgv, active) -> tuple:
         return par, heap
 
     i, heap = dr.while_loop((i, heap), cond, body, label="heap_push")
-    for b, v in zip(heap, (err, ident, mgv)):
+    for b, v in zip(heap, entry):
         b.write(v, i, active)
     return count + mi.UInt32(active), heap
 
 
-def _heap_replace_top(heap: tuple, count, err, ident, mgv, active) -> tuple:
-    """Remove the lanes' largest entries (count >= 1), inserting (err, ident, mgv) in their
-    place where ``active``; returns the new count and heap."""
+def _heap_replace_top(heap: tuple, count, entry: tuple, active) -> tuple:
+    """Remove the lanes' largest entries (count >= 1), inserting ``entry`` in their place
+    where ``active``; returns the new count and heap."""
     active = mi.Bool(active)
     last = count - 1
-    x = [dr.select(active, v, b.read(last)) for b, v in zip(heap, (err, ident, mgv))]
+    x = [dr.select(active, v, b.read(last)) for b, v in zip(heap, entry)]
     count = dr.select(active, count, last)
 
     def larger_child(i, heap):
