@@ -653,8 +653,11 @@ class CutSearch:
         # the heap orders (bound, slot) pairs; a slot holds its node's id and M G V (a sift
         # moves 8 bytes an entry). The roots take slots 0..kinds-1, the left child of a
         # refined node its parent's slot, the right one the next free one
-        heap = (dr.alloc_local(mi.Float, K), dr.alloc_local(mi.UInt32, K))
-        slots = (dr.alloc_local(mi.UInt32, K), dr.alloc_local(mi.Color3f, K))
+        # (zero-initialized: uninitialized, a kernel run after one with smaller buffers
+        # crashed in a gather, from its stack's leftovers; the cost is 3-4% of the loop)
+        z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
+        heap = (z(mi.Float), z(mi.UInt32))
+        slots = (z(mi.UInt32), z(mi.Color3f))
         n_roots = len(trees)
 
         # the roots: evaluated as the wavefront enters them
@@ -694,10 +697,13 @@ class CutSearch:
             return over(total, acc, count, size, heap)[0]
 
         def body(total, acc, count, size, nodes, rays, iters, heap, slots):
-            err_p = heap[0][0]
-            slot_p = heap[1][0]
-            id_p = slots[0][slot_p]
-            mgv_p = slots[1][slot_p]
+            # (local memory accesses are not masked by the loop: a packet's finished lanes
+            # would follow their garbage out of bounds; every access is masked by ``go``)
+            go = over(total, acc, count, size, heap)[0]
+            err_p = heap[0].read(0, go)
+            slot_p = heap[1].read(0, go)
+            id_p = slots[0].read(slot_p, go)
+            mgv_p = slots[1].read(slot_p, go)
             kind, node = id_p & 3, id_p >> 2
             # per kind, on its lanes: the children, which one reuses the parent's
             # representative, the fresh one's unshadowed terms and ray
@@ -710,7 +716,7 @@ class CutSearch:
             act = dr.zeros(mi.Bool, P)
             ray = None
             for ki, tree in enumerate(trees):
-                m = kind == ki
+                m = go & (kind == ki)
                 c = [dr.gather(mi.UInt32, tree.left, node, m),
                      dr.gather(mi.UInt32, tree.right, node, m)]
                 lr = dr.gather(mi.UInt32, tree.rep, c[0], m) == \
@@ -742,14 +748,15 @@ class CutSearch:
             nodes += 2
             slot = [slot_p, n_roots + iters]
             for s in range(2):
-                slots[0].write((child[s] << 2) | kind, slot[s], err[s] > 0)
-                slots[1].write(mgv[s], slot[s], err[s] > 0)
+                slots[0].write((child[s] << 2) | kind, slot[s], go & (err[s] > 0))
+                slots[1].write(mgv[s], slot[s], go & (err[s] > 0))
             iters += 1
-            count, heap = _heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0)
-            count, heap = _heap_push(heap, count, (err[1], slot[1]), err[1] > 0)
+            count, heap = _heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0, go)
+            count, heap = _heap_push(heap, count, (err[1], slot[1]), go & (err[1] > 0))
             if total_rule:   # a running sum within its rounding error of the rule: again
                 tot = dr.maximum(mi.Float(_mean(total)), 0.0)
-                unsure = (acc[1] == 0) & (dr.abs(acc[0] - mi.Float64(eps * tot)) <= acc[2])
+                unsure = go & (acc[1] == 0) & \
+                    (dr.abs(acc[0] - mi.Float64(eps * tot)) <= acc[2])
                 acc = (dr.select(unsure, _heap_sum(heap, count, unsure), acc[0]), acc[1],
                        dr.select(unsure, 0.0, acc[2]))
             return total, acc, count, size, nodes, rays, iters, heap, slots
@@ -946,10 +953,12 @@ def _heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
         return up & (heap[0].read((i - 1) >> 1, up) < err)
 
     def body(i, heap):
-        par = (i - 1) >> 1
+        # (a loop's body runs on a whole packet: the lanes out of the loop must not touch
+        # local memory, which the loop's mask does not cover)
+        par, up = (i - 1) >> 1, cond(i, heap)
         for b in heap:
-            b[i] = b[par]
-        return par, heap
+            b.write(b.read(par, up), i, up)
+        return dr.select(up, par, i), heap
 
     i, heap = dr.while_loop((i, heap), cond, body, label="heap_push")
     for b, v in zip(heap, entry):
@@ -957,34 +966,34 @@ def _heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
     return count + mi.UInt32(active), heap
 
 
-def _heap_replace_top(heap: tuple, count, entry: tuple, active) -> tuple:
-    """Remove the lanes' largest entries (count >= 1), inserting ``entry`` in their place
-    where ``active``; returns the new count and heap."""
-    active = mi.Bool(active)
+def _heap_replace_top(heap: tuple, count, entry: tuple, insert, active=True) -> tuple:
+    """Remove the largest entries of the ``active`` lanes' heaps (count >= 1), inserting
+    ``entry`` in their place where ``insert``; returns the new count and heap."""
+    insert, active = mi.Bool(insert), mi.Bool(active)
     last = count - 1
-    x = [dr.select(active, v, b.read(last)) for b, v in zip(heap, entry)]
-    count = dr.select(active, count, last)
+    x = [dr.select(insert, v, b.read(last, active & ~insert)) for b, v in zip(heap, entry)]
+    count = dr.select(active & ~insert, last, count)
 
     def larger_child(i, heap):
         l = 2 * i + 1
         has_l, has_r = l < count, l + 1 < count
         el, er = heap[0].read(l, has_l), heap[0].read(l + 1, has_r)
         right = has_r & (er > el)
-        return dr.select(right, l + 1, l), has_l & (dr.select(right, er, el) > x[0])
+        return dr.select(right, l + 1, l), active & has_l & (dr.select(right, er, el) > x[0])
 
     def cond(i, heap):
         return larger_child(i, heap)[1]
 
     def body(i, heap):
-        c = larger_child(i, heap)[0]
+        c, down = larger_child(i, heap)
         for b in heap:
-            b[i] = b[c]
-        return c, heap
+            b.write(b.read(c, down), i, down)
+        return dr.select(down, c, i), heap
 
     i, heap = dr.while_loop((dr.zeros(mi.UInt32, dr.width(count)), heap), cond, body,
                             label="heap_sift")
     for b, v in zip(heap, x):
-        b.write(v, i, count > 0)
+        b.write(v, i, active & (count > 0))
     return count, heap
 
 
