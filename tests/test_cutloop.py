@@ -118,7 +118,7 @@ def test_cut_engine_parameter_renders_with_the_loop():
     the image is the wavefront's within the threshold; other modes keep the wavefront."""
     scene = load_scene(cbox(), res=(24, 24))
     params = {"type": "lightcuts", "area_vpls": 512, "indirect_vpls": 1024}
-    wave = mi.load_dict(params)
+    wave = mi.load_dict({**params, "cut_engine": "wavefront"})
     loop = mi.load_dict({**params, "cut_engine": "loop"})
     iw, il = (np.array(i.render(scene, scene.sensors()[0], seed=0, spp=1)) for i in (wave, loop))
     assert loop.stats["cut_engine"] == "loop" and wave.stats["cut_engine"] == "wavefront"
@@ -128,9 +128,11 @@ def test_cut_engine_parameter_renders_with_the_loop():
     a, b = iw.mean(2), il.mean(2)
     lit = a > 1e-3 * a.mean()
     assert np.mean(np.abs(a - b)[lit] / a[lit]) < 0.02
-    spatial = mi.load_dict({**params, "coherence": "spatial", "cut_engine": "loop"})
-    spatial.render(scene, scene.sensors()[0], seed=0, spp=1)
-    assert spatial.stats["cut_engine"] == "wavefront"
+    for other in ({"coherence": "spatial"}, {"time_rays": True}):
+        integ = mi.load_dict({**params, **other, "cut_engine": "loop"})
+        integ.render(scene, scene.sensors()[0], seed=0, spp=1)
+        assert integ.stats["cut_engine"] == "wavefront", other
+    assert mi.load_dict(params).cut_engine == "loop"   # (the default)
     with pytest.raises(Exception, match="cut_engine.*wavefront, loop"):
         mi.load_dict({**params, "cut_engine": "heap"})
 

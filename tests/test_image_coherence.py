@@ -65,9 +65,9 @@ def test_reconstruction_matches_brute_force(renders, name):
 
 def test_reconstruction_without_interpolation_or_drops_is_a_lightcut():
     """With both shortcuts off the traversal is the plain lightcut: one engine, so the same
-    cuts, nodes, rays and image as ``none``."""
+    cuts, nodes, rays and image as ``none`` on the wavefront (the other modes' engine)."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(32, 32))
-    none, i_none = _render(scene, "none")
+    none, i_none = _render(scene, "none", cut_engine="wavefront")
     old = ReconstructionCoherence.allow_drop, ReconstructionCoherence.allow_interpolation
     try:
         ReconstructionCoherence.allow_drop = ReconstructionCoherence.allow_interpolation = False
@@ -83,8 +83,10 @@ def test_reconstruction_without_interpolation_or_drops_is_a_lightcut():
 
 
 def test_fewer_rays_than_none_on_coherent_pixels():
+    """Against ``none`` on the wavefront, the engine the modes share (the loop engine's
+    priority queue refines about 1% fewer nodes than the wavefront's steps)."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(128, 128))
-    _, i_none = _render(scene, "none")
+    _, i_none = _render(scene, "none", cut_engine="wavefront")
     _, i_rec = _render(scene, "reconstruction")
     _, i_sh = _render(scene, "sharing")
     n, r, s = (i.stats for i in (i_none, i_rec, i_sh))

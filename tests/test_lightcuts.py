@@ -175,9 +175,10 @@ def test_unknown_error_bound_lists_the_accepted_values():
 
 def test_time_rays_measures_the_rays_alone_and_changes_nothing():
     """``time_rays``: the shadow rays' own time is a part of the shading time, and the image
-    and counters are those of the render without the clock."""
+    and counters are those of the render without the clock (the wavefront's: the loop
+    engine's rays cannot be clocked alone, a clocked render uses the wavefront)."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(24, 18))
-    a = mi.load_dict({"type": "lightcuts", "area_vpls": 256})
+    a = mi.load_dict({"type": "lightcuts", "area_vpls": 256, "cut_engine": "wavefront"})
     b = mi.load_dict({"type": "lightcuts", "area_vpls": 256, "time_rays": True})
     ia, ib = (np.array(mi.render(scene, integrator=i, spp=1, seed=0)) for i in (a, b))
     assert np.array_equal(ia, ib)

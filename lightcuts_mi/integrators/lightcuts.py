@@ -90,10 +90,12 @@ SCHEMA = Schema(
           "the quadtree subdivision"),
     Param("normal_deg", float, _IO.normal_deg, "reconstruction: largest angle between a "
           "block's corner normals"),
-    Param("cut_engine", str, "wavefront", "none (bounded): ``wavefront``, the search as "
-          "Dr.Jit kernels over (point, node) entries; ``loop``, one loop per point with its "
-          "cut in a max-heap by bound (:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`"
-          "). The other modes use the wavefront", choices=CutSearch.ENGINES),
+    Param("cut_engine", str, "loop", "none (bounded): ``loop``, one Dr.Jit loop per point "
+          "with its cut in a max-heap by bound "
+          "(:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`); ``wavefront``, the search "
+          "as kernels over (point, node) entries. The other modes, and renders with "
+          "``time_rays`` (the loop's rays are inside its kernel), use the wavefront",
+          choices=CutSearch.ENGINES),
     Param("error_threshold", float, 0.02, "relative error bound per node (Walter's 2%); 0 "
           "gives the exact VPL sum", minimum=0.0),
     Param("error_bound", str, "node", "``node``: Walter's rule, every node's bound within "
@@ -280,7 +282,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                 self.cut_size if stochastic else self.max_cut_size,
                                 self.error_bound, visibility=not stochastic)
         self.search.ray_clock = self._ray_clock
-        if self.coherence == "none" and not stochastic:
+        if self.coherence == "none" and not stochastic and self._ray_clock is None:
             self.search.engine = self.cut_engine
         sampler = StochasticEstimator(
             self.search, scene, self.standins, self._near_mis, self._leaf_of_emitter,
