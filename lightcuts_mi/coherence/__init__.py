@@ -39,6 +39,9 @@ class CoherenceMode:
     strategies: dict                           #: estimator -> "module:Class.factory"
     params: tuple = ()                         #: the XML parameters it reads
     error_bounds: tuple = ("node", "total")    #: the ``error_bound`` values it accepts
+    #: its searches all start from the roots with no policy: the cut engine may run them as
+    #: one loop per point (``cut_engine``)
+    loop_engine: bool = False
 
     @property
     def estimators(self) -> tuple:
@@ -57,7 +60,7 @@ class CoherenceMode:
 REGISTRY: dict[str, CoherenceMode] = {m.name: m for m in (
     CoherenceMode("none", "original lightcuts, every cut searched from the tree roots",
                   {"bounded": "base:CoherenceStrategy.for_pass",
-                   "stochastic": "base:CoherenceStrategy.for_pass"}),
+                   "stochastic": "base:CoherenceStrategy.for_pass"}, loop_engine=True),
     CoherenceMode("spatial", "grid-clustered common cuts (:mod:`lightcuts_mi.coherence.spatial`)",
                   {"bounded": "spatial:SpatialCoherence.for_pass",
                    "stochastic": "spatial:SpatialCoherence.for_pass"},

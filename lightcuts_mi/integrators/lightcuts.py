@@ -54,6 +54,12 @@ MAX_CUT = {"node": 1000, "total": 4000}
 SCHEMA = Schema(
     Param("coherence", str, "none", coherence.doc(), choices=coherence.MODES),
     coherence.PARAMS,
+    Param("cut_engine", str, "loop", "none (bounded): ``loop``, one Dr.Jit loop per point "
+          "with its cut in a max-heap by bound "
+          "(:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`); ``wavefront``, the search "
+          "as kernels over (point, node) entries. The other modes, and renders with "
+          "``time_rays`` (the loop's rays are inside its kernel), use the wavefront",
+          choices=CutSearch.ENGINES),
     Param("error_threshold", float, 0.02, "relative error bound per node (Walter's 2%); 0 "
           "gives the exact VPL sum", minimum=0.0),
     Param("error_bound", str, "node", "``node``: Walter's rule, every node's bound within "
@@ -132,6 +138,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         super().__init__(props)
         v = self.params
         self.coherence = v["coherence"]
+        self.cut_engine = v["cut_engine"]
         self.error_threshold = v["error_threshold"]
         self.error_bound = v["error_bound"]
         self.max_cut_size = v["max_cut_size"]
@@ -235,6 +242,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                 self.est.cut_cap(self.params), self.error_bound,
                                 visibility=self.est.search_traces_rays)
         self.search.ray_clock = self._ray_clock
+        if self.mode.loop_engine and self.est.search_traces_rays and self._ray_clock is None:
+            self.search.engine = self.cut_engine
         sampler = self.est.sampler(self.search, scene, self)
         # the estimator's random key: the render's seed and the pass of each point (the
         # group's first pass plus the point's sample: see StochasticEstimator.estimate)
@@ -301,6 +310,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "estimator": self.estimator,
             "indirect": self.indirect,
             "mis": bool(self.est.samples_lights and self.mis),
+            "cut_engine": self.search.engine,
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
@@ -309,6 +319,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
         })
         if self._ray_clock is not None:
             self.stats["time_rays_s"] = self._ray_clock.seconds
+        if c.get("loop_lane_slots"):   # (the loop engine's active lanes over all)
+            self.stats["loop_lane_utilization"] = c["loop_lane_iterations"] / c["loop_lane_slots"]
+            self.stats["loop_packet_utilization"] = \
+                c["loop_lane_iterations"] / c["loop_packet_slots"]
         if self._strategy_stats:   # (none has no statistics of its own)
             self.stats[self.coherence] = self.strategy.summary(dict(self._strategy_stats))
         if c["unbounded_points"] and self.est.guarantees_error:
