@@ -222,7 +222,8 @@ def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     path = os.path.join(SCENES, "sky_dome.xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(96, 54))
-    _, i_none = _render(scene, "none", max_depth=2)
+    # (none on the engine spatial runs on: the loop's cuts are leaner by its own rule, 5% here)
+    _, i_none = _render(scene, "none", max_depth=2, cut_engine="wavefront")
     _, i_spat = _render(scene, "spatial", max_depth=2)
     sp = i_spat.stats["spatial"]
     bbox = scene.bbox()
