@@ -124,6 +124,12 @@ class CutResult:
     #: the search's counters (:data:`COUNTERS`; ``unbounded_points``: BSDF name -> points)
     counters: dict = field(default_factory=dict)
 
+    @classmethod
+    def empty(cls, counters: dict) -> "CutResult":
+        """The result of a search over no points."""
+        z = dr.zeros(mi.UInt32, 0)
+        return cls(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z, counters=counters)
+
     def radiance_mean(self) -> "mi.Float":
         """The per-point total the threshold is relative to (mean of RGB)."""
         return mean_rgb(self.radiance)
@@ -362,9 +368,7 @@ class CutSearch:
         P = pts.count
         counters = new_counters()
         if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
-            z = dr.zeros(mi.UInt32, 0)
-            return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z,
-                             counters=counters)
+            return CutResult.empty(counters)
         pdata = self.point_data(pts) if pdata is None else pdata   # (or the caller's)
         start = start if start is not None else self.start_entries(P)
         stateful = policy is not None and policy.stateful
@@ -603,9 +607,7 @@ class CutSearch:
         P = pts.count
         counters = new_counters()
         if P == 0:   # (Dr.Jit refuses gathers with empty index arrays)
-            z = dr.zeros(mi.UInt32, 0)
-            return CutResult(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z,
-                             counters=counters)
+            return CutResult.empty(counters)
         pdata = self.point_data(pts) if pdata is None else pdata
         dr.eval(pdata)
         trees = list(self.trees.values())

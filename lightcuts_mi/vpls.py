@@ -293,6 +293,8 @@ class SceneEmitters:
     #: per emitter index: its shape is sampled by area (not a sphere, which Mitsuba samples
     #: by its solid angle)
     by_area: np.ndarray = None
+    #: per emitter index: an ``envmap`` (whose rays :func:`light_rays` starts anew)
+    envmap: np.ndarray = None
 
     @classmethod
     def of(cls, scene: "mi.Scene") -> "SceneEmitters":
@@ -326,7 +328,8 @@ class SceneEmitters:
                 lo[i], hi[i] = k[3], k[4]
         shapes = [e.get_shape() for e in emitters]
         by_area = np.array([s is not None and s.class_name() != "Sphere" for s in shapes])
-        self = cls(order, kind, weight, lo, hi, {}, scene.emitters_dr(), by_area)
+        envmap = np.array([e.class_name() == "EnvironmentMapEmitter" for e in emitters])
+        self = cls(order, kind, weight, lo, hi, {}, scene.emitters_dr(), by_area, envmap)
         self.fixed = self._fixed(scene, emitters)
         return self
 
@@ -500,9 +503,8 @@ def light_rays(scene: "mi.Scene", em: SceneEmitters, index: "mi.UInt32", u: "mi.
     (``constant`` draws its rays another way, correctly, and keeps them)."""
     emitter = dr.gather(mi.EmitterPtr, em.emitters_dr, index)
     ray, flux = emitter.sample_ray(0.0, u, u_pos, u_dir, True)
-    env = np.array([e.class_name() == "EnvironmentMapEmitter" for e in scene.emitters()])
-    if env.any() and scene.bbox().valid():
-        is_env = dr.gather(mi.Bool, mi.Bool(env.tolist()), index)
+    if em.envmap.any() and scene.bbox().valid():
+        is_env = dr.gather(mi.Bool, from_numpy(mi.Bool, em.envmap), index)
         sphere = scene.bbox().bounding_sphere()
         radius = dr.maximum(mi.math.RayEpsilon, sphere.radius * (1.0 + mi.math.RayEpsilon))
         offset = mi.warp.square_to_uniform_disk_concentric(u_pos)
