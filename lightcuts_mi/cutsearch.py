@@ -231,8 +231,8 @@ class CutSearch:
         self.visibility = visibility
         #: if set, every shadow ray of the searches is timed into it (:class:`RayClock`)
         self.ray_clock: RayClock | None = None
-        #: ``"loop"``: a search from the roots without a policy or kept cuts runs
-        #: :meth:`search_loop` (one loop per point) instead of the wavefront
+        #: ``"loop"``: a search without a policy, threshold scale or skipped final check
+        #: runs :meth:`search_loop` (one loop per point) instead of the wavefront
         self.engine = "wavefront"
 
     # ---------------------------------------------------------------- pieces
@@ -361,10 +361,9 @@ class CutSearch:
         ``eps`` (bounds of children sum to at most their parent's, leaves are 0, so the
         sum falls as the cut is refined) or its cut is at ``max_cut_size``.
         """
-        if self.engine == "loop" and start is None and policy is None and not keep_cuts \
-                and threshold_scale == 1.0 and final_check and self.ray_clock is None \
-                and self.max_cut_size <= LOOP_MAX_CUT:
-            return self.search_loop(pts, pdata)
+        if self.engine == "loop" and policy is None and threshold_scale == 1.0 and \
+                final_check and self.ray_clock is None and self.max_cut_size <= LOOP_MAX_CUT:
+            return self.search_loop(pts, pdata, start, keep_cuts)
         P = pts.count
         counters = new_counters()
         if P == 0:   # (Dr.Jit refuses some operations on empty arrays)
@@ -578,23 +577,30 @@ class CutSearch:
         return CutResult(radiance, bound, size, rays, nodes, cuts, counters)
 
     # ---------------------------------------------------------------- the loop engine
-    def search_loop(self, pts: ShadingPoints, pdata: dict | None = None) -> CutResult:
+    def search_loop(self, pts: ShadingPoints, pdata: dict | None = None,
+                    start: dict | None = None, keep_cuts: bool = False) -> CutResult:
         """Walter's search as one Dr.Jit loop over the points (``engine="loop"``): the same
-        rules as :meth:`search` from the roots, without a policy or kept cuts, and no
-        (point, node) arrays in memory.
+        rules as :meth:`search` without a policy, and no (point, node) arrays in memory
+        but the start cut's and the kept cuts'.
 
-        Each lane holds its point's cut in local memory, a max-heap by error bound of at
-        most ``max_cut_size`` entries over the nodes of every tree (an entry: the bound,
-        the node and its kind's index, the representative's ``M G V``: the heap orders
-        bounds and slots, the slots hold the rest); nodes whose bound
-        is 0 (leaves) are in the cut's total and size but not in the heap. An iteration
-        pops the largest bound and, while it is above the cutoff (``error_bound="node"``;
-        with ``"total"``: while the heap's bounds sum to more than ``eps`` times the total
-        and the largest is above ``MIN_SCALE`` times that) and the cut is below
-        ``max_cut_size``, replaces it by its children: the child with the parent's
-        representative reuses its ``M G V``, the other costs one BSDF evaluation and one
-        shadow ray. The children's terms are evaluated per tree on the lanes of that
-        tree's kind (one shadow ray per iteration for all of them).
+        Each lane holds its point's cut in local memory: *slots*, one per cut node (its
+        node and kind's index, the representative's ``M G V``), and a max-heap by error
+        bound of (bound, slot) over the nodes whose bound is above 0 (the leaves are in
+        the cut's total and size but not in the heap). The lane first loads its start cut
+        (``start``: kind -> (point, node) arrays, the entries of a point contiguous and the
+        points in ascending order, as :meth:`start_entries` and a spatial cluster's common
+        cut give them; default the roots), evaluated in one kernel over the entries. An
+        iteration then pops the largest bound and, while it is above the cutoff
+        (``error_bound="node"``; with ``"total"``: while the heap's bounds sum to more
+        than ``eps`` times the total and the largest is above ``MIN_SCALE`` times that)
+        and the cut is below ``max_cut_size``, replaces it by its children: the left child
+        takes its parent's slot, the right one the next free one; the child with the
+        parent's representative reuses its ``M G V``, the other costs one BSDF evaluation
+        and one shadow ray. The children's terms are evaluated per tree on the lanes of
+        that tree's kind (one shadow ray per iteration for all of them). ``keep_cuts``:
+        the lanes write their slots out at the end of the same kernel (``max_cut_size +
+        2`` entries per point, in chunks of at most :data:`LOOP_KEEP_ENTRIES`), and
+        :attr:`CutResult.cuts` holds them as :meth:`search` does.
 
         Its rays are inside the loop's kernel and cannot be timed alone: with a
         :attr:`ray_clock`, :meth:`search` uses the wavefront; so it does for a
@@ -605,16 +611,51 @@ class CutSearch:
         :data:`LOOP_PACKET` lanes, lanes times the packet's iterations): lane utilization
         is iterations over slots."""
         P = pts.count
-        counters = new_counters()
         if P == 0:   # (Dr.Jit refuses gathers with empty index arrays)
-            return CutResult.empty(counters)
-        pdata = self.point_data(pts) if pdata is None else pdata
-        dr.eval(pdata)
+            return CutResult.empty(new_counters())
         trees = list(self.trees.values())
         if len(trees) > 4 or max(dr.width(t.rep) for t in trees) > (1 << 30) or \
                 self.max_cut_size > LOOP_MAX_CUT:
             raise ValueError(f"search_loop: at most 4 light kinds of 2^30 nodes each and "
                              f"max_cut_size <= {LOOP_MAX_CUT}")
+        pdata = self.point_data(pts) if pdata is None else pdata
+        chunk = max(LOOP_KEEP_ENTRIES // (self.max_cut_size + 2), LOOP_PACKET)
+        if not keep_cuts or P <= chunk:
+            return self._loop(pts, pdata, start, keep_cuts)
+        # kept cuts take max_cut_size + 2 entries a point: chunks of points
+        parts, counters = [], new_counters()
+        bounds = {k: np.asarray(p_, np.int64) for k, (p_, _) in (start or {}).items()}
+        for a in range(0, P, chunk):
+            n = min(chunk, P - a)
+            idx = index_range(a, n)
+            sub = None
+            if start is not None:
+                sub = {}
+                for k, (p_, nd) in start.items():
+                    lo, hi = np.searchsorted(bounds[k], [a, a + n])
+                    at = index_range(int(lo), int(hi - lo))
+                    sub[k] = (dr.gather(mi.UInt32, p_, at) - dr.opaque(mi.UInt32, a),
+                              dr.gather(mi.UInt32, nd, at))
+            res = self._loop(pts.take(idx), {f: dr.gather(type(v), v, idx)
+                                             for f, v in pdata.items()}, sub, True)
+            for e in res.cuts.values():
+                e.point = e.point + dr.opaque(mi.UInt32, a)
+            parts.append(res)
+            fold(counters, res.counters)
+        cat = lambda f: concat([getattr(r, f) for r in parts])  # noqa: E731
+        cuts = {k: _concat_many([r.cuts[k] for r in parts if k in r.cuts]) for k in self.trees}
+        return CutResult(cat("radiance"), cat("bound"), cat("cut_size"), cat("rays"),
+                         cat("nodes"), {k: e for k, e in cuts.items() if e is not None},
+                         counters)
+
+    def _loop(self, pts: ShadingPoints, pdata: dict, start: dict | None,
+              keep_cuts: bool) -> CutResult:
+        """:meth:`search_loop` of one batch."""
+        P = pts.count
+        counters = new_counters()
+        dr.eval(pdata)
+        trees = list(self.trees.values())
+        start = self.start_entries(P) if start is None else start
         # lanes run in the order of interleaved packets of neighbouring points: the
         # kernel's blocks (one per core for a batch of up to 32K points a core) get
         # every part of the image, a packet its neighbours (similar cuts)
@@ -625,31 +666,56 @@ class CutSearch:
         total_rule = self.error_bound == "total"
         K = self.max_cut_size + 2   # (a heap's children are read past its end, masked)
         # the heap orders (bound, slot) pairs; a slot holds its node's id and M G V (a sift
-        # moves 8 bytes an entry). The roots take slots 0..kinds-1, the left child of a
-        # refined node its parent's slot, the right one the next free one
+        # moves 8 bytes an entry)
         # (zero-initialized: uninitialized, a kernel run after one with smaller buffers
         # crashed in a gather, from its stack's leftovers; the cost is 3-4% of the loop)
         z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
         heap = (z(mi.Float), z(mi.UInt32))
         slots = (z(mi.UInt32), z(mi.Color3f))
-        n_roots = len(trees)
 
-        # the roots: evaluated as the wavefront enters them
+        # the start cut: its entries evaluated as the wavefront enters them, then loaded
+        # by each lane into its slots and heap (the entries of a point in order)
+        loads, n_start = [], dr.zeros(mi.UInt32, P)
+        for ki, (kind, tree) in enumerate(self.trees.items()):
+            sp, sn = start.get(kind, (dr.zeros(mi.UInt32, 0), None))
+            if not dr.width(sp):
+                continue
+            e, traced = self.evaluate(tree, pts, pdata, sp, sn)
+            cnt = dr.zeros(mi.UInt32, P)
+            scatter_add(cnt, mi.UInt32(1), sp)
+            off = dr.prefix_sum(cnt)   # (exclusive)
+            n_start += cnt
+            dr.eval(e.err, e.node, e.mgv, e.est, traced, off, cnt)
+            loads.append((ki, e, traced, off, cnt))
+        if int(dr.max(n_start)[0]) > self.max_cut_size:
+            raise ValueError(f"search_loop: a start cut of {int(dr.max(n_start)[0])} nodes "
+                             f"is larger than max_cut_size={self.max_cut_size}")
         total = dr.zeros(mi.Color3d, P)
         acc = (dr.zeros(mi.Float64, P), dr.zeros(mi.UInt32, P), dr.zeros(mi.Float64, P))
         count = dr.zeros(mi.UInt32, P)
         size = dr.zeros(mi.UInt32, P)
         rays = dr.zeros(mi.UInt32, P)
-        for ki, tree in enumerate(trees):
-            root = dr.opaque(mi.UInt32, tree.root, P)   # (a literal: a kernel per tree)
-            e, traced = self.evaluate(tree, pts, pdata, point, root)
-            total += mi.Color3d(e.est)
-            size += 1
-            rays += traced
-            acc = _bound_add(acc, e.err, True)
-            slots[0][ki] = (root << 2) | ki
-            slots[1][ki] = e.mgv
-            count, heap = _heap_push(heap, count, (e.err, mi.UInt32(ki)), e.err > 0)
+        for ki, e, traced, off, cnt in loads:
+            first = dr.gather(mi.UInt32, off, point)
+            n = dr.gather(mi.UInt32, cnt, point)
+
+            def lbody(i, total, acc, count, size, rays, heap, slots,
+                      ki=ki, e=e, traced=traced, first=first, n=n):
+                m = i < n
+                at = first + i
+                err = dr.gather(mi.Float, e.err, at, m)
+                mgv = dr.gather(mi.Color3f, e.mgv, at, m)
+                slots[0].write((dr.gather(mi.UInt32, e.node, at, m) << 2) | ki, size, m)
+                slots[1].write(mgv, size, m)
+                count, heap = _heap_push(heap, count, (err, mi.UInt32(size)), m & (err > 0))
+                acc = _bound_add(acc, err, True)
+                return (i + 1, total + mi.Color3d(dr.gather(mi.Color3f, e.est, at, m)), acc,
+                        count, size + 1, rays + dr.gather(mi.UInt32, traced, at, m), heap, slots)
+
+            state = dr.while_loop((dr.zeros(mi.UInt32, P), total, acc, count, size, rays,
+                                   heap, slots), lambda i, *_, n=n: i < n, lbody,
+                                  label="cut_load")
+            total, acc, count, size, rays, heap, slots = state[1:]
         nodes = mi.UInt32(size)
         iters = dr.zeros(mi.UInt32, P)
 
@@ -718,12 +784,13 @@ class CutSearch:
                 acc = _bound_add(acc, err_p, False)
                 for s in range(2):
                     acc = _bound_add(acc, err[s], True)
+            # the left child in its parent's slot, the right one in the next free one
+            slot = [slot_p, mi.UInt32(size)]
+            for s in range(2):
+                slots[0].write((child[s] << 2) | kind, slot[s], go)
+                slots[1].write(mgv[s], slot[s], go)
             size += 1
             nodes += 2
-            slot = [slot_p, n_roots + iters]
-            for s in range(2):
-                slots[0].write((child[s] << 2) | kind, slot[s], go & (err[s] > 0))
-                slots[1].write(mgv[s], slot[s], go & (err[s] > 0))
             iters += 1
             count, heap = _heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0, go)
             count, heap = _heap_push(heap, count, (err[1], slot[1]), go & (err[1] > 0))
@@ -741,7 +808,18 @@ class CutSearch:
         limited = over(total, acc, count, size, heap)[1]
         bound = mi.Float(_heap_sum(heap, count))   # (the cut's leaves have bound 0)
         radiance = mi.Color3f(total)
-        dr.eval(radiance, bound, size, rays, nodes, iters, limited)   # (one kernel)
+        kept = ()
+        if keep_cuts:   # every lane's slots, at point * K (one kernel with the loop)
+            kept = (dr.zeros(mi.UInt32, P * K), dr.zeros(mi.Color3f, P * K))
+
+            def xbody(i):
+                m = i < size
+                for out, buf in zip(kept, slots):
+                    dr.scatter(out, buf.read(i, m), point * K + i, m)
+                return (i + 1,)
+            dr.while_loop((dr.zeros(mi.UInt32, P),), lambda i: i < size, xbody,
+                          label="cut_out")
+        dr.eval(radiance, bound, size, rays, nodes, iters, limited, *kept)   # (one kernel)
         it = np.asarray(iters, np.int64)   # (in the lanes' order)
         lane_of = np.empty(P, np.int64)
         lane_of[lane_point] = np.arange(P)
@@ -758,10 +836,32 @@ class CutSearch:
         packet = np.arange(P) // LOOP_PACKET
         counters["loop_packet_slots"] = int(np.maximum.reduceat(it, np.arange(0, P, LOOP_PACKET))
                                             [packet].sum())
+        cuts = self._kept_cuts(pdata, size, K, *kept) if keep_cuts else {}
         if self.visibility:
             self._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
         counters["shadow_rays"] = int(dr.sum(rays)[0])
-        return CutResult(radiance, bound, size, rays, nodes, {}, counters)
+        return CutResult(radiance, bound, size, rays, nodes, cuts, counters)
+
+    def _kept_cuts(self, pdata: dict, size, K: int, ids, mgv) -> dict:
+        """The loop's written-out slots (``K`` per point, the first ``size`` of each in
+        use) as Entries per kind, points in order (their bounds evaluated again)."""
+        e = dr.arange(mi.UInt32, dr.width(ids))
+        pt = e // K
+        idx = dr.compress(e - pt * K < dr.gather(mi.UInt32, size, pt))
+        pt, ids, mgv = idx // K, dr.gather(mi.UInt32, ids, idx), dr.gather(mi.Color3f, mgv, idx)
+        dr.eval(pt, ids, mgv)
+        cuts = {}
+        for ki, (kind, tree) in enumerate(self.trees.items()):
+            sel = dr.compress((ids & 3) == ki)
+            if not dr.width(sel):
+                continue
+            p_, node = dr.gather(mi.UInt32, pt, sel), dr.gather(mi.UInt32, ids, sel) >> 2
+            m = dr.gather(mi.Color3f, mgv, sel)
+            vis = (m.x != 0) | (m.y != 0) | (m.z != 0)
+            cuts[kind] = Entries(p_, node, m, m * dr.gather(mi.Color3f, tree.intensity, node),
+                                 self.bound(tree, pdata, p_, node), vis)
+            dr.eval(*cuts[kind].arrays())
+        return cuts
 
     def _exact_unbounded(self, pts, pdata, limited, radiance, bound, rays, counters) -> None:
         """Points whose BSDF has no bound (+inf) and whose cut stopped at ``max_cut_size``:
@@ -867,6 +967,8 @@ LOOP_PACKET = 16
 #: the loop engine's largest max_cut_size: each lane's heap is local memory, on the stack
 #: of the LLVM backend's threads (20 bytes an entry per lane: 2.6 MB per AVX-512 packet)
 LOOP_MAX_CUT = 8192
+#: the most kept-cut entries (``max_cut_size + 2`` a point) of one loop: 16 bytes each
+LOOP_KEEP_ENTRIES = 1 << 24
 #: bounds above it are counted, not summed, in the loop engine's running sums
 BIG_BOUND = 1e30
 

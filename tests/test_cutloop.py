@@ -74,6 +74,74 @@ def test_loop_error_within_threshold_of_the_brute_force_sum(name):
     assert np.mean(rel <= 0.02) >= 0.5
 
 
+def _covers_once(search, res) -> None:
+    """Every point's kept cut covers every light of each tree once (no node above another,
+    the leaves under its nodes all the tree's), has the point's cut size and sums to its
+    radiance."""
+    size = np.zeros(len(np.array(res.cut_size)), np.int64)
+    est = np.zeros((size.size, 3))
+    for kind, e in res.cuts.items():
+        tree = search.trees[kind]
+        p, n = np.array(e.point, np.int64), np.array(e.node, np.int64)
+        pre, span = tree.host.preorder()[n], tree.host.subtree_sizes()[n]
+        o = np.lexsort((pre, p))
+        p, pre, span = p[o], pre[o], span[o]
+        same = p[1:] == p[:-1]
+        assert np.all(pre[1:][same] >= (pre + span)[:-1][same]), kind
+        leaves = np.bincount(p, (span + 1) // 2, minlength=size.size)
+        assert np.all(leaves == tree.n_lights), kind
+        size += np.bincount(p, minlength=size.size)
+        np.add.at(est, np.array(e.point, np.int64), np.array(e.est).T)
+    assert np.array_equal(size, np.array(res.cut_size))
+    rad = np.array(res.radiance).T
+    np.testing.assert_allclose(est, rad, rtol=1e-4, atol=1e-6 * rad.max())
+
+
+@pytest.mark.parametrize("name", ["cbox_area.xml", "glossy_delta.xml"])
+def test_loop_from_a_common_cut_keeps_its_cuts(name, monkeypatch):
+    """Start cuts and kept cuts, as spatial coherence uses them: every point starts from
+    one point's cut (a common cut). The loop refines as the wavefront from the same start
+    (nodes within 2%, radiance within the threshold and both bounds); its kept cuts cover
+    every light once and sum to its radiance; in chunks (a small LOOP_KEEP_ENTRIES) they
+    are the same."""
+    import lightcuts_mi.cutsearch as cs
+    from lightcuts_mi.arrays import u32
+
+    _, _, _, cam, search = _searches(name)
+    pts = cam.points[0]
+    P = pts.count
+    lum = np.array(search.search(pts).radiance_mean())
+    rep = search.search(pts.take(u32([int(np.argsort(lum)[P // 2])])), keep_cuts=True)
+    start = {k: (u32(np.repeat(np.arange(P), e.count)),
+                 u32(np.tile(np.array(e.node), P))) for k, e in rep.cuts.items()}
+    wave = search.search(pts, start=start)
+    loop = search.search_loop(pts, start=start, keep_cuts=True)
+    assert loop.counters["exact_points"] == 0
+    nw, nl = wave.counters["nodes_evaluated"], loop.counters["nodes_evaluated"]
+    assert 0.9 * nw <= nl <= 1.02 * nw, (nw, nl)
+    a, b = np.array(wave.radiance).mean(0), np.array(loop.radiance).mean(0)
+    lit = a > 1e-3 * a.mean()
+    assert np.median(np.abs(a - b)[lit] / a[lit]) < 0.02
+    assert np.all(np.abs(a - b) <= np.array(wave.bound) + np.array(loop.bound) + 1e-5 * a.max())
+    _covers_once(search, loop)
+    _covers_once(search, search.search_loop(pts, keep_cuts=True))   # (from the roots)
+    monkeypatch.setattr(cs, "LOOP_KEEP_ENTRIES", (search.max_cut_size + 2) * 100)
+    chunked = search.search_loop(pts, start=start, keep_cuts=True)
+    for f in ("cut_size", "rays", "nodes"):
+        assert np.array_equal(np.array(getattr(chunked, f)), np.array(getattr(loop, f))), f
+    for f in ("radiance", "bound"):   # (the last bit of a few: the kernels fuse otherwise)
+        np.testing.assert_allclose(np.array(getattr(chunked, f)), np.array(getattr(loop, f)),
+                                   rtol=1e-6, atol=0)
+    for k, e in loop.cuts.items():
+        c = chunked.cuts[k]
+        key = lambda x: np.lexsort((np.array(x.node), np.array(x.point)))  # noqa: E731
+        assert np.array_equal(np.array(c.point)[key(c)], np.array(e.point)[key(e)])
+        assert np.array_equal(np.array(c.node)[key(c)], np.array(e.node)[key(e)])
+    with pytest.raises(ValueError, match="max_cut_size"):
+        search.max_cut_size = 1
+        search.search_loop(pts, start=start)
+
+
 def test_loop_zero_threshold_is_the_brute_force_sum():
     _, _, _, cam, search = _searches("glossy_delta.xml", threshold=0.0, max_cut=4096,
                                      res=(16, 16), area_vpls=256, indirect_vpls=256)
@@ -115,7 +183,8 @@ def test_loop_is_deterministic_and_guards_empty_batches():
 
 def test_cut_engine_parameter_renders_with_the_loop():
     """``cut_engine="loop"``: coherence none renders with the loop (its lane statistics);
-    the image is the wavefront's within the threshold; other modes keep the wavefront."""
+    the image is the wavefront's within the threshold; spatial runs on it too, the other
+    modes keep the wavefront."""
     scene = load_scene(cbox(), res=(24, 24))
     params = {"type": "lightcuts", "area_vpls": 512, "indirect_vpls": 1024}
     wave = mi.load_dict({**params, "cut_engine": "wavefront"})
@@ -128,10 +197,14 @@ def test_cut_engine_parameter_renders_with_the_loop():
     a, b = iw.mean(2), il.mean(2)
     lit = a > 1e-3 * a.mean()
     assert np.mean(np.abs(a - b)[lit] / a[lit]) < 0.02
-    for other in ({"coherence": "spatial"}, {"time_rays": True}):
+    for other in ({"coherence": "reconstruction"}, {"time_rays": True}):
         integ = mi.load_dict({**params, **other, "cut_engine": "loop"})
         integ.render(scene, scene.sensors()[0], seed=0, spp=1)
         assert integ.stats["cut_engine"] == "wavefront", other
+    sp = mi.load_dict({**params, "coherence": "spatial", "cut_engine": "loop"})
+    isp = np.array(sp.render(scene, scene.sensors()[0], seed=0, spp=1)).mean(2)
+    assert sp.stats["cut_engine"] == "loop" and sp.stats["loop_packet_utilization"] > 0
+    assert np.mean(np.abs(isp - a)[lit] / a[lit]) < 0.02
     assert mi.load_dict(params).cut_engine == "loop"   # (the default)
     with pytest.raises(Exception, match="cut_engine.*wavefront, loop"):
         mi.load_dict({**params, "cut_engine": "heap"})

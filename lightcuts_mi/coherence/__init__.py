@@ -39,8 +39,9 @@ class CoherenceMode:
     strategies: dict                           #: estimator -> "module:Class.factory"
     params: tuple = ()                         #: the XML parameters it reads
     error_bounds: tuple = ("node", "total")    #: the ``error_bound`` values it accepts
-    #: its searches all start from the roots with no policy: the cut engine may run them as
-    #: one loop per point (``cut_engine``)
+    #: its searches (from the roots or from start cuts, with kept cuts or not) may run as
+    #: one loop per point (``cut_engine``); a search with a policy (the common cuts'
+    #: adjustments) runs on the wavefront anyway
     loop_engine: bool = False
 
     @property
@@ -64,7 +65,7 @@ REGISTRY: dict[str, CoherenceMode] = {m.name: m for m in (
     CoherenceMode("spatial", "grid-clustered common cuts (:mod:`lightcuts_mi.coherence.spatial`)",
                   {"bounded": "spatial:SpatialCoherence.for_pass",
                    "stochastic": "spatial:SpatialCoherence.for_pass"},
-                  tuple(SPATIAL_PARAMS.names())),
+                  tuple(SPATIAL_PARAMS.names()), loop_engine=True),
     CoherenceMode("reconstruction", "Walter 2005 reconstruction cuts "
                   "(:mod:`lightcuts_mi.coherence.reconstruction`)",
                   {"bounded": "reconstruction:ReconstructionCoherence.for_pass"},

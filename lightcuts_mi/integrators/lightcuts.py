@@ -54,11 +54,12 @@ MAX_CUT = {"node": 1000, "total": 4000}
 SCHEMA = Schema(
     Param("coherence", str, "none", coherence.doc(), choices=coherence.MODES),
     coherence.PARAMS,
-    Param("cut_engine", str, "loop", "none (bounded): ``loop``, one Dr.Jit loop per point "
-          "with its cut in a max-heap by bound "
-          "(:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`); ``wavefront``, the search "
-          "as kernels over (point, node) entries. The other modes, and renders with "
-          "``time_rays`` (the loop's rays are inside its kernel), use the wavefront",
+    Param("cut_engine", str, "loop", "none and spatial (bounded): ``loop``, one Dr.Jit loop "
+          "per point with its cut in a max-heap by bound, spatial members starting from "
+          "their common cut (:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`); "
+          "``wavefront``, the search as kernels over (point, node) entries. The other modes, "
+          "spatial's adjustments and renders with ``time_rays`` (the loop's rays are inside "
+          "its kernel) use the wavefront",
           choices=CutSearch.ENGINES),
     Param("error_threshold", float, 0.02, "relative error bound per node (Walter's 2%); 0 "
           "gives the exact VPL sum", minimum=0.0),
