@@ -1,6 +1,6 @@
 """How fast can a common-cut method be, at best? The floor of ``spatial`` against ``none``.
 
-    python benchmarks/bench_spatial_floor.py [--scene scenes/courtyard.xml] [--res 640x480 320x240] [--repeats 3]
+    python benchmarks/bench_spatial_floor.py [--scene scenes/courtyard.xml] [--res 640x480 320x240] [--repeats 3] [--engine loop]
 
 A member of a cluster starts its search from the common cut and, as the issue requires,
 evaluates every node of it with its own BSDF term, bound and shadow ray. The cheapest such
@@ -16,7 +16,8 @@ the integrator's size, modes alternated, medians of ``--repeats``):
 
 ``none / floor`` is the ceiling of any common-cut speedup under that rule; ``spatial``'s
 speedup is shown beside it, with the time shares of shadow rays (rays x measured per-ray
-cost) in each.
+cost) in each. ``--engine``: the cut engine of all three (``loop``, the default of the
+integrator, or ``wavefront``).
 """
 from __future__ import annotations
 
@@ -61,6 +62,7 @@ def run(args) -> list[dict]:
         step = lc.points_per_batch(vpls)
         batches = [p.slice(a, a + step) for p in cam.points for a in range(0, p.count, step)]
         search = CutSearch(scene, lc.trees, lc.materials, lc.error_threshold, lc.max_cut_size)
+        search.engine = args.engine
         finals = []
         for b in batches:
             res = search.search(b, keep_cuts=True)
@@ -115,11 +117,12 @@ def main(argv=None):
     p.add_argument("--threshold", type=float, default=0.02)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--variant", default="llvm_ad_rgb")
+    p.add_argument("--engine", default="loop", choices=("loop", "wavefront"))
     args = p.parse_args(argv)
     args.res = [tuple(int(v) for v in r.lower().split("x")) for r in args.res]
     mi.set_variant(args.variant)
     print(f"scene {os.path.relpath(args.scene)}  variant {args.variant}  threshold {args.threshold}"
-          f"  repeats {args.repeats} (medians)")
+          f"  repeats {args.repeats} (medians)  engine {args.engine}")
     return run(args)
 
 

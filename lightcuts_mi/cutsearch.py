@@ -28,6 +28,9 @@ search's counters come back in its :class:`CutResult`.
 """
 from __future__ import annotations
 
+import ctypes
+import os
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import drjit as dr
@@ -123,6 +126,9 @@ class CutResult:
     cuts: dict = field(default_factory=dict)   #: kind -> Entries (final cut) if keep_cuts
     #: the search's counters (:data:`COUNTERS`; ``unbounded_points``: BSDF name -> points)
     counters: dict = field(default_factory=dict)
+    #: the cuts' entries are in ascending order of point, then of the node's depth-first
+    #: position (the loop engine's; the wavefront's are in no order)
+    depth_first: bool = False
 
     @classmethod
     def empty(cls, counters: dict) -> "CutResult":
@@ -599,8 +605,11 @@ class CutSearch:
         and one shadow ray. The children's terms are evaluated per tree on the lanes of
         that tree's kind (one shadow ray per iteration for all of them). ``keep_cuts``:
         the lanes write their slots out at the end of the same kernel (``max_cut_size +
-        2`` entries per point, in chunks of at most :data:`LOOP_KEEP_ENTRIES`), and
-        :attr:`CutResult.cuts` holds them as :meth:`search` does.
+        2`` entries per point, in chunks of at most :data:`LOOP_KEEP_ENTRIES`), sorted by
+        kind and depth-first position (:meth:`_depth_first`), and
+        :attr:`CutResult.cuts` holds them as :meth:`search` does, the entries of each kind
+        in ascending order of point and depth-first position (``depth_first``: two
+        sibling nodes of a cut are adjacent).
 
         Its rays are inside the loop's kernel and cannot be timed alone: with a
         :attr:`ray_clock`, :meth:`search` uses the wavefront; so it does for a
@@ -614,9 +623,9 @@ class CutSearch:
         if P == 0:   # (Dr.Jit refuses gathers with empty index arrays)
             return CutResult.empty(new_counters())
         trees = list(self.trees.values())
-        if len(trees) > 4 or max(dr.width(t.rep) for t in trees) > (1 << 30) or \
+        if len(trees) > 4 or max(dr.width(t.rep) for t in trees) > (1 << 28) or \
                 self.max_cut_size > LOOP_MAX_CUT:
-            raise ValueError(f"search_loop: at most 4 light kinds of 2^30 nodes each and "
+            raise ValueError(f"search_loop: at most 4 light kinds of 2^28 nodes each and "
                              f"max_cut_size <= {LOOP_MAX_CUT}")
         pdata = self.point_data(pts) if pdata is None else pdata
         chunk = max(LOOP_KEEP_ENTRIES // (self.max_cut_size + 2), LOOP_PACKET)
@@ -646,7 +655,7 @@ class CutSearch:
         cuts = {k: _concat_many([r.cuts[k] for r in parts if k in r.cuts]) for k in self.trees}
         return CutResult(cat("radiance"), cat("bound"), cat("cut_size"), cat("rays"),
                          cat("nodes"), {k: e for k, e in cuts.items() if e is not None},
-                         counters)
+                         counters, depth_first=True)
 
     def _loop(self, pts: ShadingPoints, pdata: dict, start: dict | None,
               keep_cuts: bool) -> CutResult:
@@ -819,7 +828,8 @@ class CutSearch:
                 return (i + 1,)
             dr.while_loop((dr.zeros(mi.UInt32, P),), lambda i: i < size, xbody,
                           label="cut_out")
-        dr.eval(radiance, bound, size, rays, nodes, iters, limited, *kept)   # (one kernel)
+        with loop_work_units(P):
+            dr.eval(radiance, bound, size, rays, nodes, iters, limited, *kept)   # (one kernel)
         it = np.asarray(iters, np.int64)   # (in the lanes' order)
         lane_of = np.empty(P, np.int64)
         lane_of[lane_point] = np.arange(P)
@@ -836,11 +846,53 @@ class CutSearch:
         packet = np.arange(P) // LOOP_PACKET
         counters["loop_packet_slots"] = int(np.maximum.reduceat(it, np.arange(0, P, LOOP_PACKET))
                                             [packet].sum())
-        cuts = self._kept_cuts(pdata, size, K, *kept) if keep_cuts else {}
+        cuts = self._kept_cuts(pdata, size, K, *self._depth_first(size, K, *kept)) \
+            if keep_cuts else {}
         if self.visibility:
             self._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
         counters["shadow_rays"] = int(dr.sum(rays)[0])
-        return CutResult(radiance, bound, size, rays, nodes, cuts, counters)
+        return CutResult(radiance, bound, size, rays, nodes, cuts, counters, depth_first=True)
+
+    def _depth_first(self, size, K: int, ids, mgv) -> tuple:
+        """The loop's written-out slots (``K`` per point, the first ``size`` of each in
+        use) sorted per point by kind and depth-first position: a heap sort per point in
+        local memory, a kernel of its own (in the loop's, it made LLVM's build 4x
+        slower)."""
+        P = dr.width(size)
+        trees = list(self.trees.values())
+        z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
+        order = (z(mi.UInt32), z(mi.UInt32))   # a max-heap of (kind, preorder), slot
+        base = dr.arange(mi.UInt32, P) * K
+        out = (dr.zeros(mi.UInt32, P * K), dr.zeros(mi.Color3f, P * K))
+
+        def push(i, n, order):
+            m = i < size
+            id_ = dr.gather(mi.UInt32, ids, base + i, m)
+            key = dr.zeros(mi.UInt32, P)
+            for ki, tree in enumerate(trees):
+                mk = m & ((id_ & 3) == ki)
+                key = dr.select(mk, (mi.UInt32(ki) << 28) |
+                                dr.gather(mi.UInt32, tree.pre, id_ >> 2, mk), key)
+            n, order = _heap_push(order, n, (key, mi.UInt32(i)), m)
+            return i + 1, n, order
+
+        def pop(i, n, order):   # the largest first, written from the end
+            m = i < size
+            at = base + order[1].read(0, m)
+            to = base + size - 1 - i
+            dr.scatter(out[0], dr.gather(mi.UInt32, ids, at, m), to, m)
+            dr.scatter(out[1], dr.gather(mi.Color3f, mgv, at, m), to, m)
+            n, order = _heap_replace_top(order, n, (mi.UInt32(0), mi.UInt32(0)), False, m)
+            return i + 1, n, order
+
+        zero = dr.zeros(mi.UInt32, P)
+        order = dr.while_loop((zero, zero, order), lambda i, n, o: i < size, push,
+                              label="cut_order")[2]
+        dr.while_loop((zero, mi.UInt32(size), order), lambda i, n, o: i < size, pop,
+                      label="cut_order_out")
+        with loop_work_units(P):
+            dr.eval(out)
+        return out
 
     def _kept_cuts(self, pdata: dict, size, K: int, ids, mgv) -> dict:
         """The loop's written-out slots (``K`` per point, the first ``size`` of each in
@@ -967,10 +1019,53 @@ LOOP_PACKET = 16
 #: the loop engine's largest max_cut_size: each lane's heap is local memory, on the stack
 #: of the LLVM backend's threads (20 bytes an entry per lane: 2.6 MB per AVX-512 packet)
 LOOP_MAX_CUT = 8192
+#: work units per thread of a loop's kernel (:func:`loop_work_units`)
+LOOP_UNITS_PER_THREAD = 8
 #: the most kept-cut entries (``max_cut_size + 2`` a point) of one loop: 16 bytes each
 LOOP_KEEP_ENTRIES = 1 << 24
 #: bounds above it are counted, not summed, in the loop engine's running sums
 BIG_BOUND = 1e30
+
+
+def _block_size_api():
+    """Dr.Jit-core's getter and setter of the LLVM backend's work unit (lanes a thread
+    takes at a time), or None where the library does not export them."""
+    try:
+        lib = ctypes.CDLL(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so"))
+        get, put = lib["_Z19jit_llvm_block_sizev"], lib["_Z23jit_llvm_set_block_sizej"]
+    except (OSError, AttributeError):
+        return None
+    get.restype, put.argtypes = ctypes.c_uint32, [ctypes.c_uint32]
+    return get, put
+
+
+_BLOCK_API = []   # [(get, put) or None], once
+
+
+@contextmanager
+def loop_work_units(lanes: int):
+    """Kernels launched inside it (on the LLVM backend) split their lanes into work units
+    of about ``lanes / (LOOP_UNITS_PER_THREAD x threads)`` (a power of two), between 256
+    and the default.
+    Dr.Jit's default unit is 16,384 lanes, one thread's at a time: a loop over the 6K
+    representatives of a frame then runs on one core, and the end of a 64K-point batch
+    waits on the last unit's slowest packets. A loop's lanes cost far more than a
+    unit's start, so small units balance the threads at no cost."""
+    if not _BLOCK_API:
+        _BLOCK_API.append(_block_size_api() if dr.backend_v(mi.Float) == dr.JitBackend.LLVM
+                          else None)
+    api = _BLOCK_API[0]
+    if api is None:
+        yield
+        return
+    get, put = api
+    old = get()
+    want = lanes // (LOOP_UNITS_PER_THREAD * max(dr.thread_count(), 1))
+    put(int(min(1 << max(8, max(want, 1).bit_length() - 1), old)))   # (a power of two)
+    try:
+        yield
+    finally:
+        put(old)
 
 
 def _interleaved(n: int, packet: int = LOOP_PACKET, groups: int = 64) -> np.ndarray:

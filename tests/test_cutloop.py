@@ -77,7 +77,7 @@ def test_loop_error_within_threshold_of_the_brute_force_sum(name):
 def _covers_once(search, res) -> None:
     """Every point's kept cut covers every light of each tree once (no node above another,
     the leaves under its nodes all the tree's), has the point's cut size and sums to its
-    radiance."""
+    radiance; the loop's are sorted by point and depth-first position."""
     size = np.zeros(len(np.array(res.cut_size)), np.int64)
     est = np.zeros((size.size, 3))
     for kind, e in res.cuts.items():
@@ -85,6 +85,8 @@ def _covers_once(search, res) -> None:
         p, n = np.array(e.point, np.int64), np.array(e.node, np.int64)
         pre, span = tree.host.preorder()[n], tree.host.subtree_sizes()[n]
         o = np.lexsort((pre, p))
+        if res.depth_first:   # (the loop's: in that order already)
+            assert np.array_equal(o, np.arange(o.size)), kind
         p, pre, span = p[o], pre[o], span[o]
         same = p[1:] == p[:-1]
         assert np.all(pre[1:][same] >= (pre + span)[:-1][same]), kind
@@ -123,6 +125,7 @@ def test_loop_from_a_common_cut_keeps_its_cuts(name, monkeypatch):
     lit = a > 1e-3 * a.mean()
     assert np.median(np.abs(a - b)[lit] / a[lit]) < 0.02
     assert np.all(np.abs(a - b) <= np.array(wave.bound) + np.array(loop.bound) + 1e-5 * a.max())
+    assert loop.depth_first and not search.search(pts, keep_cuts=True).depth_first
     _covers_once(search, loop)
     _covers_once(search, search.search_loop(pts, keep_cuts=True))   # (from the roots)
     monkeypatch.setattr(cs, "LOOP_KEEP_ENTRIES", (search.max_cut_size + 2) * 100)

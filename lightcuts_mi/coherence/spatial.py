@@ -73,7 +73,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..cutsearch import CutResult, CutSearch, SearchPolicy, over_cut
-from ..arrays import from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
+from ..arrays import concat, from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
 from ..bounds import dist2_to_box
 from ..shading import ShadingPoints, light_terms, occluded
 from .options import SpatialOptions
@@ -447,8 +447,15 @@ class SpatialCoherence(CoherenceStrategy):
                 if not e.count:
                     continue
                 rep = dr.compress(e.point < dr.opaque(mi.UInt32, m.size))
-                parts[k][0].append(np.asarray(dr.gather(mi.UInt32, e.point, rep), np.int64) + a)
-                parts[k][1].append(np.asarray(dr.gather(mi.UInt32, e.node, rep), np.int64))
+                if not dr.width(rep):   # (all the singles': Dr.Jit refuses empty gathers)
+                    continue
+                rp, nd = dr.gather(mi.UInt32, e.point, rep), dr.gather(mi.UInt32, e.node, rep)
+                if not res.depth_first:   # (the wavefront's cuts)
+                    o2 = np.lexsort((self._preorder(k)[np.asarray(nd, np.int64)],
+                                     np.asarray(rp, np.int64)))
+                    rp, nd = dr.gather(mi.UInt32, rp, u32(o2)), dr.gather(mi.UInt32, nd, u32(o2))
+                parts[k][0].append(rp + dr.opaque(mi.UInt32, a))
+                parts[k][1].append(nd)
         if not exact:
             for a in range(0, singles.size, self.batch_points):
                 r = singles[a:a + self.batch_points]
@@ -458,28 +465,45 @@ class SpatialCoherence(CoherenceStrategy):
         if not share:
             self._done[pos[roots if exact else singles]] = True
         for k, (rp, nd) in parts.items():
-            if not rp:
-                continue
-            rp, nd = np.concatenate(rp), np.concatenate(nd)
-            # per cluster in depth-first order: two siblings of a cut are adjacent
-            o2 = np.lexsort((self._preorder(k)[nd], rp))
-            rp, nd = rp[o2], nd[o2]
-            off = np.concatenate([[0], np.cumsum(np.bincount(rp, minlength=multi.size))])
-            # CSR: offsets on the host (per cluster), the nodes on the device
-            self._cuts[k] = (off, u32(nd))
-            # the sibling pairs of each common cut (the candidates of _coarsen): position
-            # of the left sibling in its cluster's cut, and the parent
-            host = s.trees[k].host
-            par = host.parent[nd]
-            i = np.arange(max(nd.size - 1, 0))
-            pair = (rp[i] == rp[i + 1]) & (par[i] == par[i + 1]) & (par[i] >= 0)
-            pair &= host.left[np.maximum(par[i], 0)] == nd[i]
-            at = np.flatnonzero(pair)
-            poff = np.concatenate([[0], np.cumsum(np.bincount(rp[at], minlength=multi.size))])
-            self._pairs[k] = (poff, u32(at - off[rp[at]]), u32(par[at]))
+            if rp:
+                self._cuts[k], self._pairs[k] = self._csr(k, concat(rp), concat(nd), multi.size)
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
+
+    def _csr(self, kind: str, rp, nd, n_clusters: int) -> tuple:
+        """The common cuts of one kind as CSR arrays from their entries (cluster ``rp``,
+        node ``nd``; per cluster in depth-first order: two siblings of a cut are adjacent):
+        offsets per cluster on the host, the nodes on the device; and their sibling pairs
+        (the candidates of :meth:`_coarsen`) likewise: per pair, the position of the left
+        sibling in its cluster's cut, and the parent."""
+        def offsets(index) -> np.ndarray:   # (on the host: a device histogram's expanded
+            # reduction takes the cluster count as a literal, a new kernel per frame)
+            count = np.bincount(np.asarray(index, np.int64), minlength=n_clusters)
+            return np.concatenate([[0], np.cumsum(count)])
+
+        dr.eval(rp, nd)
+        off = offsets(rp)
+        n = dr.width(nd)
+        if n < 2:
+            return (off, nd), (np.zeros(n_clusters + 1, np.int64), dr.zeros(mi.UInt32, 0),
+                               dr.zeros(mi.UInt32, 0))
+        tree = self.search.trees[kind]
+        i = dr.arange(mi.UInt32, n - 1)
+        n0, n1 = dr.gather(mi.UInt32, nd, i), dr.gather(mi.UInt32, nd, i + 1)
+        par = dr.gather(mi.UInt32, tree.parent, n0)   # (the root's is itself: never a pair)
+        pair = (dr.gather(mi.UInt32, rp, i) == dr.gather(mi.UInt32, rp, i + 1)) & \
+            (par == dr.gather(mi.UInt32, tree.parent, n1)) & \
+            (dr.gather(mi.UInt32, tree.left, par) == n0) & (n0 != n1)
+        at = dr.compress(pair)
+        if not dr.width(at):
+            return (off, nd), (np.zeros(n_clusters + 1, np.int64), dr.zeros(mi.UInt32, 0),
+                               dr.zeros(mi.UInt32, 0))
+        prp = dr.gather(mi.UInt32, rp, at)
+        pos = at - dr.gather(mi.UInt32, u32(off[:-1]), prp)
+        out = (offsets(prp), pos, dr.gather(mi.UInt32, par, at))
+        dr.eval(out[1:])
+        return (off, nd), out
 
     def _preorder(self, kind: str) -> np.ndarray:
         if kind not in self._pre:
