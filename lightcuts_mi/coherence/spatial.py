@@ -26,9 +26,12 @@
        (the sketch's join test). Points are sorted by cluster before batching, so a cluster
        is split only at batch boundaries.
     3. **Common cuts.** The representatives' cuts are searched from the roots, in one
-       wavefront for all the clusters of the frame together with the singletons (points
+       search for all the clusters of the frame together with the singletons (points
        alone in their cluster, which search from the roots anyway: in the members' batches
-       they would make every batch as many wavefront steps deep as a root search). Without
+       they would make every wavefront batch as many steps deep as a root search). The
+       loop engine (``cut_engine="loop"``) writes each kept cut out depth-first, so the
+       common cuts and their sibling pairs (:meth:`SpatialCoherence._coarsen`'s
+       candidates) are built on the device with no sort. Without
        adjustments (the default) a representative's cut is its own lightcut, and its
        result is final. With the sketch's adjustments, which keep the common cut above the
        members' cuts, the representative's search only yields the common cut (no final
@@ -39,8 +42,9 @@
        visible in the representative's totals (likewise ``common_cut_relax`` > 1).
     4. **Members** (with adjustments, the representative too) start their own search from
        the common cut of their cluster and refine with their own bounds (a second search
-       of the same engine, over batches that hold members only), so every point keeps the
-       lightcut error guarantee.
+       of the same engine, over batches that hold members only; on the loop engine the
+       common cut is loaded into each member's heap), so every point keeps the lightcut
+       error guarantee.
 
     Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
     points; nodes and rays of the representatives' searches (``rep_*``), the singletons'
@@ -327,7 +331,7 @@ class SpatialCoherence(CoherenceStrategy):
 
     :meth:`order` clusters all shading points of a camera pass at once, sorts them by
     cluster and searches the representatives' and the singletons' cuts from the roots in
-    one wavefront (in batches of at most ``batch_points``); :meth:`shade` then runs the
+    one search (in batches of at most ``batch_points``); :meth:`shade` then runs the
     members' searches for consecutive batches of the sorted points and copies the results
     found in :meth:`order` for the others.
     """
@@ -386,7 +390,7 @@ class SpatialCoherence(CoherenceStrategy):
     def _order(self, pts: ShadingPoints) -> ShadingPoints:
         """Cluster ``pts``, sort them by cluster and run the searches from the roots: the
         representatives' (their cuts become the common cuts) and the singletons', in one
-        wavefront (each batch of :meth:`shade` then holds only members, whose searches
+        search (each batch of :meth:`shade` then holds only members, whose searches
         start low in the trees and end in fewer steps)."""
         s, st = self.search, self.stats
         dr.sync_thread()
