@@ -7,7 +7,8 @@ peak resident memory.
 
 Each child loads ``scenes/hall.xml`` (its meshes generated first if missing) with the
 Hall's VPLs of :data:`lightcuts_mi.bench.SCENE_VPLS` (1,024 per sphere lamp, 4,096 from
-the sky, 495,000 indirect paths: ~516K VPLs) and renders once, timed: VPL generation,
+the sky, 495,000 indirect paths: 427,169 VPLs at seed 0, the paths that leave the hall
+leave none) and renders once, timed: VPL generation,
 tree build, camera pass, shading and the kernels' compilation or loading from Dr.Jit's
 disk cache (a first render in a process), as a user's first render pays them. Peak memory
 is ``ru_maxrss`` of the child (the scene's 3M triangles included). The printed table also
@@ -86,8 +87,8 @@ def main(argv=None) -> int:
             rows.append(r)
             print(f"{r['mode']:8s} {r['engine']:9s} {r['res']}: render {r['render_s']:7.1f} s  "
                   f"peak {r['peak_gb']:5.1f} GB  rays/px {r['rays_per_px']:7.1f}  "
-                  f"VPLs {r['vpls']:,}  cut {r['avg_cut']:6.1f}  at max_cut_size {100 * r['limited']:4.1f}%  "
-                  f"(load {r['load_s']:.1f} s; "
+                  f"VPLs {r['vpls']:,}  cut {r['avg_cut']:6.1f}  "
+                  f"at max_cut_size {100 * r['limited']:4.1f}%  (load {r['load_s']:.1f} s; "
                   + ", ".join(f"{k} {v:.1f}" for k, v in r["stages"].items()) + ")",
                   flush=True)
     if a.output:

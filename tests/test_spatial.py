@@ -250,3 +250,28 @@ def test_footprint_cells_are_finer_where_the_pixels_are_small():
     lo, hi = g.cell_bounds(idx)
     assert np.all(lo <= p + 1e-9) and np.all(p <= hi + 1e-9)
     assert np.allclose(hi - lo, (8.0 * np.exp2(lv))[:, None])
+
+
+def test_members_in_parts_give_the_same_image(monkeypatch):
+    """A batch's members searched in parts of a few start entries each (the memory cap of
+    large common cuts) give the image, rays and nodes of one search over all of them."""
+    from lightcuts_mi.coherence.spatial import SpatialCoherence
+
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
+    params = dict(VPLS, env_vpls=0)
+    whole, i_whole = _render(scene, "spatial", **params)
+    parts = []
+    real = SpatialCoherence._member_parts
+
+    def spy(self, clusters):
+        out = real(self, clusters)
+        parts.append(len(out))
+        return out
+
+    monkeypatch.setattr(SpatialCoherence, "MEMBER_START_ENTRIES", 5000)
+    monkeypatch.setattr(SpatialCoherence, "_member_parts", spy)
+    split, i_split = _render(scene, "spatial", **params)
+    assert max(parts) > 3
+    for k in ("shadow_rays", "nodes_evaluated"):
+        assert i_split.stats[k] == i_whole.stats[k], k
+    np.testing.assert_allclose(split, whole, rtol=1e-5, atol=1e-6)

@@ -337,6 +337,11 @@ class SpatialCoherence(CoherenceStrategy):
     """
 
     OVER_CUT_STRIDE = 16
+    #: the most start entries (members' expanded common cuts, ~60 bytes each with their
+    #: terms and the coarsening's candidates) of one members' search: a batch's members
+    #: are searched in parts of at most this many (the Hall's 1,000-node cuts made 63M
+    #: entries of a 67K-point batch otherwise)
+    MEMBER_START_ENTRIES = 1 << 24
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
                  n_covered: int, batch_points: int, estimator=None,
@@ -571,6 +576,22 @@ class SpatialCoherence(CoherenceStrategy):
             self.stats["nodes_saved"] += max(dr.width(rank) - mpts.count, 0)
         return start, pdata
 
+    def _member_parts(self, clusters: np.ndarray) -> list:
+        """Consecutive slices of a batch's members (of ``clusters``) whose common cuts hold
+        about :attr:`MEMBER_START_ENTRIES` entries together (at most that and one member's
+        more); none for no members."""
+        if not clusters.size:
+            return []
+        local = self._local[clusters]
+        n = np.zeros(clusters.size, np.int64)
+        for off, _ in self._cuts.values():
+            n += off[local + 1] - off[local]
+        ends = np.cumsum(n)
+        cut = np.searchsorted(ends, np.arange(1, int(ends[-1]) // self.MEMBER_START_ENTRIES + 1)
+                              * self.MEMBER_START_ENTRIES, side="right")
+        bounds = np.unique(np.concatenate([[0], cut, [clusters.size]]))
+        return [slice(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:]) if b1 > b0]
+
     def _coarsen(self, kind: str, pdata: dict, local, rank, node, first):
         """A member's start cut, coarsened before any ray is traced: two sibling nodes of
         its common cut whose parent's bound at the member is within the threshold of the
@@ -617,18 +638,19 @@ class SpatialCoherence(CoherenceStrategy):
             st["shared_cut_entries"] = st.get("shared_cut_entries", 0) + \
                 sum(dr.width(p) for p, _ in start.values())
             return self.estimate(pts, start)
-        if todo.size:
-            mpts = pts.take(u32(todo))
-            start, pdata = self._start(self._cluster[a:a + pts.count][todo], mpts)
+        clusters = self._cluster[a:a + pts.count][todo]
+        for part in self._member_parts(clusters):
+            mpts = pts.take(u32(todo[part]))
+            start, pdata = self._start(clusters[part], mpts)
             res = self.run(mpts, start=start, pdata=pdata)
             st["member_nodes"] += res.counters["nodes_evaluated"]
             st["member_rays"] += res.counters["shadow_rays"]
-            idx = u32(todo)
+            idx = u32(todo[part])
             for f in out:
                 scatter(out[f], getattr(res, f), idx)
             # over-cut events, counted on every OVER_CUT_STRIDE-th member (a parent bound
             # per start entry costs as much as the members' own bounds) and scaled
-            sample = np.arange(0, todo.size, self.OVER_CUT_STRIDE)
+            sample = np.arange(0, mpts.count, self.OVER_CUT_STRIDE)
             sub = {k: _select_points(p_, n_, sample, mpts.count) for k, (p_, n_) in start.items()}
             ov = np.asarray(over_cut(s, mpts, sub, res.radiance_mean()))[sample]
             st["over_cut_events"] += int((ov > 0).sum()) * self.OVER_CUT_STRIDE
