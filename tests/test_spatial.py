@@ -217,21 +217,23 @@ def test_the_batching_contract_is_checked():
 def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     """A model inside an emissive sky sphere 20x its size (``scenes/sky_dome.xml``, issue 21):
     the grid spans the shading points, not the scene's box, and the cells of the model's
-    points follow their pixel footprints, so spatial's shadow rays stay near none's
-    (measured at 96x54: 1.05x; with the grid over the scene's box 1.10x)."""
+    points follow their pixel footprints, so spatial's shadow rays stay near none's on the
+    same engine (measured at 96x54: 1.049x on the wavefront, where the grid over the
+    scene's box gave 1.098x; 1.091x on the loop, whose cuts for none are 5% leaner: the
+    members keep their representative's finer cut, README "Spatial on the loop engine")."""
     path = os.path.join(SCENES, "sky_dome.xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(96, 54))
-    # (none on the engine spatial runs on: the loop's cuts are leaner by its own rule, 5% here)
-    _, i_none = _render(scene, "none", max_depth=2, cut_engine="wavefront")
-    _, i_spat = _render(scene, "spatial", max_depth=2)
-    sp = i_spat.stats["spatial"]
-    bbox = scene.bbox()
-    assert max(sp["grid_dims"]) == sp["grid_k"]
-    assert min(bbox.max[i] - bbox.min[i] for i in range(3)) > 150   # the sky sphere's box
-    assert sp["clusters"] > 100 and sp["points_per_cluster"] > 3
-    assert i_spat.stats["shadow_rays"] <= 1.08 * i_none.stats["shadow_rays"], \
-        (i_spat.stats["shadow_rays"], i_none.stats["shadow_rays"])
+    for engine, most in (("wavefront", 1.08), ("loop", 1.12)):
+        _, i_none = _render(scene, "none", max_depth=2, cut_engine=engine)
+        _, i_spat = _render(scene, "spatial", max_depth=2, cut_engine=engine)
+        sp = i_spat.stats["spatial"]
+        bbox = scene.bbox()
+        assert max(sp["grid_dims"]) == sp["grid_k"]
+        assert min(bbox.max[i] - bbox.min[i] for i in range(3)) > 150   # the sky sphere's box
+        assert sp["clusters"] > 100 and sp["points_per_cluster"] > 3
+        assert i_spat.stats["shadow_rays"] <= most * i_none.stats["shadow_rays"], \
+            (engine, i_spat.stats["shadow_rays"], i_none.stats["shadow_rays"])
 
 
 def test_footprint_cells_are_finer_where_the_pixels_are_small():
