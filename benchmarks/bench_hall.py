@@ -92,8 +92,8 @@ def main(argv=None) -> int:
                   + ", ".join(f"{k} {v:.1f}" for k, v in r["stages"].items()) + ")",
                   flush=True)
     if a.output:
-        with open(a.output, "w") as f:
-            json.dump(rows, f, indent=1)
+        from lightcuts_mi.bench import write_rows
+        print("rows:", write_rows(a.output, rows))
     return 0
 
 

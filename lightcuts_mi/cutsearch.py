@@ -31,6 +31,7 @@ from __future__ import annotations
 import ctypes
 import os
 from contextlib import contextmanager
+from typing import Iterator
 from dataclasses import dataclass, field
 
 import drjit as dr
@@ -1043,7 +1044,7 @@ _BLOCK_API = []   # [(get, put) or None], once
 
 
 @contextmanager
-def loop_work_units(lanes: int):
+def loop_work_units(lanes: int) -> Iterator[None]:
     """Kernels launched inside it (on the LLVM backend) split their lanes into work units
     of about ``lanes / (LOOP_UNITS_PER_THREAD x threads)`` (a power of two), between 256
     and the default.

@@ -224,13 +224,13 @@ def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     path = os.path.join(SCENES, "sky_dome.xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(96, 54))
+    bbox = scene.bbox()
+    assert min(bbox.max[i] - bbox.min[i] for i in range(3)) > 150   # the sky sphere's box
     for engine, most in (("wavefront", 1.08), ("loop", 1.12)):
         _, i_none = _render(scene, "none", max_depth=2, cut_engine=engine)
         _, i_spat = _render(scene, "spatial", max_depth=2, cut_engine=engine)
         sp = i_spat.stats["spatial"]
-        bbox = scene.bbox()
         assert max(sp["grid_dims"]) == sp["grid_k"]
-        assert min(bbox.max[i] - bbox.min[i] for i in range(3)) > 150   # the sky sphere's box
         assert sp["clusters"] > 100 and sp["points_per_cluster"] > 3
         assert i_spat.stats["shadow_rays"] <= most * i_none.stats["shadow_rays"], \
             (engine, i_spat.stats["shadow_rays"], i_none.stats["shadow_rays"])

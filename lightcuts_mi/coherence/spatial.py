@@ -494,9 +494,10 @@ class SpatialCoherence(CoherenceStrategy):
         dr.eval(rp, nd)
         off = offsets(rp)
         n = dr.width(nd)
+        no_pairs = (np.zeros(n_clusters + 1, np.int64), dr.zeros(mi.UInt32, 0),
+                    dr.zeros(mi.UInt32, 0))
         if n < 2:
-            return (off, nd), (np.zeros(n_clusters + 1, np.int64), dr.zeros(mi.UInt32, 0),
-                               dr.zeros(mi.UInt32, 0))
+            return (off, nd), no_pairs
         tree = self.search.trees[kind]
         i = dr.arange(mi.UInt32, n - 1)
         n0, n1 = dr.gather(mi.UInt32, nd, i), dr.gather(mi.UInt32, nd, i + 1)
@@ -506,8 +507,7 @@ class SpatialCoherence(CoherenceStrategy):
             (dr.gather(mi.UInt32, tree.left, par) == n0) & (n0 != n1)
         at = dr.compress(pair)
         if not dr.width(at):
-            return (off, nd), (np.zeros(n_clusters + 1, np.int64), dr.zeros(mi.UInt32, 0),
-                               dr.zeros(mi.UInt32, 0))
+            return (off, nd), no_pairs
         prp = dr.gather(mi.UInt32, rp, at)
         pos = at - dr.gather(mi.UInt32, u32(off[:-1]), prp)
         out = (offsets(prp), pos, dr.gather(mi.UInt32, par, at))
