@@ -55,7 +55,7 @@ MODES = {"none": {"coherence": "none"}, "spatial": {"coherence": "spatial"},
          "sharing": {"coherence": "sharing"}, "reconstruction": {"coherence": "reconstruction"},
          "stochastic-none": {"coherence": "none", "estimator": "stochastic"},
          "stochastic-spatial": {"coherence": "spatial", "estimator": "stochastic"}}
-#: the Room's VPLs (bench.SCENE_VPLS); parameter names that ba4709d has too
+#: the Room's VPLs (lab.SCENE_VPLS); parameter names that ba4709d has too
 VPLS = {"area_vpls": 1024, "env_vpls": 1024, "indirect_vpls": 32000, "indirect_depth": 1,
         "indirect_clamp": 0.05, "vpl_seed": 0}
 #: new-commit parameters set to the old behaviour in the bounded modes (mode: params)
@@ -97,8 +97,8 @@ def child(job: dict) -> dict:
 
     out = {"file": lightcuts_mi.__file__}
     if job["kind"] == "probe":
-        from lightcuts_mi import bench
-        bench.ensure_scene(job["scene"])
+        from lab import ensure_scene   # (this script's folder: benchmarks/)
+        ensure_scene(job["scene"])
     scene, loads = load_scene(job["scene"], res=tuple(job["res"])), 1
     if job.get("emitters") and not hasattr(vmod, "emitter_order"):
         while _signature(scene.emitters()) != job["emitters"] and loads < 200:
@@ -107,12 +107,13 @@ def child(job: dict) -> dict:
     out["scene_loads"] = loads
     make = lambda: mi.load_dict({"type": "lightcuts", **job["params"]})  # noqa: E731
     if job["kind"] == "probe":
+        from lightcuts_mi.bench import shadow_ray_cost
         from lightcuts_mi.shading import camera_pass
         integ = make()
         vs = integ.vpls(scene)
         cam = camera_pass(scene, scene.sensors()[0], 0, 1, integ.max_delta_depth)
         lights = max(vs.lights.values(), key=lambda l: l.count)
-        out["t_ray"] = bench.shadow_ray_cost(scene, cam.points[0], lights, job["rays"])
+        out["t_ray"] = shadow_ray_cost(scene, cam.points[0], lights, job["rays"])
         out["emitters"] = _signature([scene.emitters()[i] for i in vmod.emitter_order(scene)])
         return out
     try:

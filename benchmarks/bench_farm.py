@@ -4,8 +4,8 @@
         [--res 320x240] [--spp 64] [--passes-per-task 8] [--workers 1 2] [--repeats 3] \
         [-o notebooks/results/farm_room_320x240.json]
 
-Every configuration renders the same frame (the Room's VPLs, ``lightcuts_mi.bench``'s
-``SCENE_VPLS``; seed 0) with one Dr.Jit thread per process:
+Every configuration renders the same frame (the Room's VPLs of
+``lab.SCENE_VPLS``; seed 0) with one Dr.Jit thread per process:
 
 * ``one process``: a child process loads the scene and renders all passes with
   ``integrator.render`` (timed: load + render, the work a worker's set-up and tasks do);
@@ -239,13 +239,12 @@ def main(argv=None) -> int:
     logging.getLogger("distributed").setLevel(logging.ERROR)
 
     mi.set_variant(args.variant)
-    import lightcuts_scenes
     import numpy as np
 
-    from lightcuts_mi.bench import SCENE_VPLS
+    from lab import SCENE_VPLS, ensure_scene
     from lightcuts_mi.farm import DEFAULT_PASSES_PER_TASK, Farm
 
-    lightcuts_scenes.ensure_for(args.scene)
+    ensure_scene(args.scene)
     res = [int(v) for v in args.res.lower().split("x")]
     stem = os.path.splitext(os.path.basename(args.scene))[0]
     integ = {"type": "lightcuts", **SCENE_VPLS.get(stem, {})}

@@ -6,7 +6,7 @@ peak resident memory.
         [--engines loop wavefront]
 
 Each child loads ``scenes/hall.xml`` (its meshes generated first if missing) with the
-Hall's VPLs of :data:`lightcuts_mi.bench.SCENE_VPLS` (1,024 per sphere lamp, 4,096 from
+Hall's VPLs of :data:`lab.SCENE_VPLS` (1,024 per sphere lamp, 4,096 from
 the sky, 495,000 indirect paths: 427,169 VPLs at seed 0, the paths that leave the hall
 leave none) and renders once, timed: VPL generation,
 tree build, camera pass, shading and the kernels' compilation or loading from Dr.Jit's
@@ -32,12 +32,11 @@ def child(mode: str, engine: str, res: tuple, variant: str) -> dict:
     import mitsuba as mi
     mi.set_variant(variant)
     import lightcuts_mi  # noqa: F401
-    import lightcuts_scenes
-    from lightcuts_mi.bench import SCENE_VPLS
+    from lab import SCENE_VPLS, ensure_scene
     from lightcuts_mi.scene_io import load_scene
 
     path = os.path.join(ROOT, "scenes", "hall.xml")
-    lightcuts_scenes.ensure_for(path)
+    ensure_scene(path)
     t0 = time.perf_counter()
     scene = load_scene(path, res=res)
     t_load = time.perf_counter() - t0

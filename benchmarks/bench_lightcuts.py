@@ -28,9 +28,15 @@ import lightcuts_mi  # noqa: F401  (libLLVM, registration)
 import mitsuba as mi
 import numpy as np
 from lightcuts_mi.bench import (brute_force_subset, print_rows, reference_at,  # noqa: F401
-                                rel_errors, shadow_ray_cost, vpl_params)
+                                rel_errors, shadow_ray_cost)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def vpl_params(args) -> dict:
+    """The VPL parameters of a benchmark script's arguments (area/env/indirect, depth)."""
+    return dict(area_vpls=args.area_vpls, env_vpls=args.env_vpls,
+                indirect_vpls=args.indirect_vpls, indirect_depth=args.indirect_depth)
 
 
 def parse_res(s):

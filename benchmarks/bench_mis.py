@@ -47,9 +47,11 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--output")
     a = ap.parse_args(argv)
     mi.set_variant(a.variant)
+    from lab import ensure_scene
     from lightcuts_mi import bench
     w, h = (int(v) for v in a.res.split("x"))
     path = SCENES[a.scene] if os.path.isabs(SCENES[a.scene]) else os.path.join(ROOT, SCENES[a.scene])
+    ensure_scene(path)
     rows = bench.equal_time_rows(path, (w, h), tuple(int(b) for b in a.budgets.split(",")),
                                  ref_spp=a.ref_spp, modes=modes(a.depth), max_depth=a.depth,
                                  cache_dir=os.path.join(ROOT, ".lightcuts_refcache"),

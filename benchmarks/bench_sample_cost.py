@@ -43,10 +43,10 @@ def child(job: dict) -> dict:
     import mitsuba as mi
     import drjit as dr
     import time
-    from lightcuts_mi import bench
+    from lab import ensure_scene   # (this script's folder: benchmarks/)
     from lightcuts_mi.scene_io import load_scene
 
-    bench.ensure_scene(job["scene"])
+    ensure_scene(job["scene"])
     scene = load_scene(job["scene"], res=tuple(job["res"]))
     integ = mi.load_dict(job["params"])
     mi.render(scene, integrator=integ, spp=1, seed=0)      # warm-up: kernel compilation

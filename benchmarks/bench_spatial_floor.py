@@ -43,7 +43,8 @@ def _timed(fn):
 
 
 def run(args) -> list[dict]:
-    from lightcuts_mi.bench import ensure_scene, shadow_ray_cost
+    from lab import ensure_scene
+    from lightcuts_mi.bench import shadow_ray_cost
     from lightcuts_mi.coherence import SpatialCoherence
     from lightcuts_mi.cutsearch import CutSearch
     from lightcuts_mi.scene_io import load_scene

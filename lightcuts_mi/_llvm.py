@@ -33,7 +33,9 @@ class LLVMVersionError(ImportError):
     """The libLLVM that Dr.Jit loaded is too old to run Mitsuba's kernels."""
 
 
-def _major_from_name(path: str) -> int | None:
+def major_from_name(path: str) -> int | None:
+    """The LLVM major version in a library's file name (``libLLVM-19.so``,
+    ``libLLVM.so.18.1``), None if it names none."""
     m = re.search(r"libLLVM[-.]?(?:so\.)?(\d+)", os.path.basename(path))
     return int(m.group(1)) if m else None
 
@@ -44,7 +46,7 @@ def find_libllvm(min_major: int = MIN_LLVM_MAJOR) -> str | None:
     for d in _SEARCH_DIRS:
         for pat in ("libLLVM-*.so*", "libLLVM.so.*", "llvm-*/lib/libLLVM*.so*", "libLLVM*.dylib"):
             for p in glob.glob(os.path.join(d, pat)):
-                major = _major_from_name(p)
+                major = major_from_name(p)
                 if major is not None and major >= min_major and os.path.isfile(p):
                     found.append((major, p))
     if not found:

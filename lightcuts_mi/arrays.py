@@ -3,8 +3,8 @@
 Dr.Jit maps a NumPy buffer without copying it. A kernel that reads a buffer that is not
 64-byte aligned is generated with ``align 1`` loads, so the kernel's IR (and hash) depend
 on where NumPy happened to allocate: the same big kernel then misses the kernel cache and
-recompiles from one render to the next (what compiling costs: the README's results,
-**Scale**). Every host array that enters
+recompiles from one render to the next (what compiling costs: docs/results.md,
+"The cut cap, memory and kernel compilation"). Every host array that enters
 the cut search goes through :func:`from_numpy`, which copies it into an aligned allocation
 (the copy kernel is tiny, so its two variants are cheap).
 """
@@ -62,11 +62,16 @@ def concat(parts: list):
 def scatter_add(target, value, index, active=True) -> None:
     """``dr.scatter_reduce(Add, ...)`` that accepts an empty ``index``: Dr.Jit refuses a
     scatter of a literal value (or mask) with an empty index (operand sizes 1 and 0), and
-    a batch, a light kind or a delta depth can have no entries."""
+    a batch, a light kind or a delta depth can have no entries. Atomic adds into the
+    target itself (``ReduceMode.Direct``): the LLVM backend's default may expand the
+    target into a copy per thread, and its kernel then holds the target's size as a
+    literal (a counter per cluster or per common-cut entry would compile a new kernel in
+    every render)."""
     if dr.width(index):
         if dr.is_array_v(value) and type(value) is not type(target):
             value = type(target)(value)   # e.g. float32 terms into a float64 sum
-        dr.scatter_reduce(dr.ReduceOp.Add, target, value, index, active)
+        dr.scatter_reduce(dr.ReduceOp.Add, target, value, index, active,
+                          mode=dr.ReduceMode.Direct)
 
 
 def scatter(target, value, index, active=True) -> None:

@@ -717,7 +717,7 @@ class CutSearch:
                 mgv = dr.gather(mi.Color3f, e.mgv, at, m)
                 slots[0].write((dr.gather(mi.UInt32, e.node, at, m) << 2) | ki, size, m)
                 slots[1].write(mgv, size, m)
-                count, heap = _heap_push(heap, count, (err, mi.UInt32(size)), m & (err > 0))
+                count, heap = heap_push(heap, count, (err, mi.UInt32(size)), m & (err > 0))
                 acc = _bound_add(acc, err, True)
                 return (i + 1, total + mi.Color3d(dr.gather(mi.Color3f, e.est, at, m)), acc,
                         count, size + 1, rays + dr.gather(mi.UInt32, traced, at, m), heap, slots)
@@ -802,13 +802,13 @@ class CutSearch:
             size += 1
             nodes += 2
             iters += 1
-            count, heap = _heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0, go)
-            count, heap = _heap_push(heap, count, (err[1], slot[1]), go & (err[1] > 0))
+            count, heap = heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0, go)
+            count, heap = heap_push(heap, count, (err[1], slot[1]), go & (err[1] > 0))
             if total_rule:   # a running sum within its rounding error of the rule: again
                 tot = dr.maximum(mi.Float(mean_rgb(total)), 0.0)
                 unsure = go & (acc[1] == 0) & \
                     (dr.abs(acc[0] - mi.Float64(eps * tot)) <= acc[2])
-                acc = (dr.select(unsure, _heap_sum(heap, count, unsure), acc[0]), acc[1],
+                acc = (dr.select(unsure, heap_sum(heap, count, unsure), acc[0]), acc[1],
                        dr.select(unsure, 0.0, acc[2]))
             return total, acc, count, size, nodes, rays, iters, heap, slots
 
@@ -816,7 +816,7 @@ class CutSearch:
                               cond, body, label="cut_loop")
         total, acc, count, size, nodes, rays, iters, heap, slots = state
         limited = over(total, acc, count, size, heap)[1]
-        bound = mi.Float(_heap_sum(heap, count))   # (the cut's leaves have bound 0)
+        bound = mi.Float(heap_sum(heap, count))   # (the cut's leaves have bound 0)
         radiance = mi.Color3f(total)
         kept = ()
         if keep_cuts:   # every lane's slots, at point * K (one kernel with the loop)
@@ -874,7 +874,7 @@ class CutSearch:
                 mk = m & ((id_ & 3) == ki)
                 key = dr.select(mk, (mi.UInt32(ki) << 28) |
                                 dr.gather(mi.UInt32, tree.pre, id_ >> 2, mk), key)
-            n, order = _heap_push(order, n, (key, mi.UInt32(i)), m)
+            n, order = heap_push(order, n, (key, mi.UInt32(i)), m)
             return i + 1, n, order
 
         def pop(i, n, order):   # the largest first, written from the end
@@ -883,7 +883,7 @@ class CutSearch:
             to = base + size - 1 - i
             dr.scatter(out[0], dr.gather(mi.UInt32, ids, at, m), to, m)
             dr.scatter(out[1], dr.gather(mi.Color3f, mgv, at, m), to, m)
-            n, order = _heap_replace_top(order, n, (mi.UInt32(0), mi.UInt32(0)), False, m)
+            n, order = heap_replace_top(order, n, (mi.UInt32(0), mi.UInt32(0)), False, m)
             return i + 1, n, order
 
         zero = dr.zeros(mi.UInt32, P)
@@ -1096,7 +1096,11 @@ def _bound_add(acc: tuple, err, add: bool) -> tuple:
     return bsum, nbig, drift + (fin + dr.abs(bsum)) * 2.3e-16
 
 
-def _heap_sum(heap: tuple, count, active=True) -> "mi.Float64":
+# The loop engine's priority queue: one max-heap per lane in local memory (a tuple of
+# ``dr.alloc_local`` buffers, the first the key, and the lanes' entry counts), for use
+# inside ``dr.while_loop``; Walter's queue of the largest bound first.
+
+def heap_sum(heap: tuple, count, active=True) -> "mi.Float64":
     """The sum of the bounds of the lanes' heaps (Float64; 0 where not ``active``)."""
     active = mi.Bool(active)
 
@@ -1107,7 +1111,7 @@ def _heap_sum(heap: tuple, count, active=True) -> "mi.Float64":
                          lambda i, acc: active & (i < count), body, label="heap_sum")[1]
 
 
-def _heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
+def heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
     """Insert ``entry`` (a value per buffer, the first the key) into the lanes' max-heaps
     (local buffers, ``count`` entries) where ``active``; returns the new count and heap."""
     err = entry[0]
@@ -1132,7 +1136,7 @@ def _heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
     return count + mi.UInt32(active), heap
 
 
-def _heap_replace_top(heap: tuple, count, entry: tuple, insert, active=True) -> tuple:
+def heap_replace_top(heap: tuple, count, entry: tuple, insert, active=True) -> tuple:
     """Remove the largest entries of the ``active`` lanes' heaps (count >= 1), inserting
     ``entry`` in their place where ``insert``; returns the new count and heap."""
     insert, active = mi.Bool(insert), mi.Bool(active)

@@ -15,10 +15,18 @@ cut size cap           ``max_cut_size``                     ``cut_size``
 the estimate           the cut's representatives, from the  one light drawn below each cut
                        search itself                        node, its own shadow ray
                                                             (:class:`~lightcuts_mi.
-                                                            stochastic.StochasticEstimator`)
+                                                            stochastic.LightSampler`)
 error guarantee        the node bound (warnings where it    none: unbiased instead
                        cannot hold)
 =====================  ===================================  =================================
+
+The names: an *estimator* is the parameter's value, a name (``integrator.estimator``, the
+keys of :data:`ESTIMATORS`, ``CoherenceMode.strategies``); its :class:`EstimatorSpec` is
+what it decides (``integrator.estimator_spec``); the *light sampler*
+(:class:`~lightcuts_mi.stochastic.LightSampler`, made per pass by
+:meth:`EstimatorSpec.light_sampler`; ``PassContext.light_sampler``,
+``CoherenceStrategy.light_sampler``) draws the stochastic estimate's lights, None for
+``bounded``.
 """
 from __future__ import annotations
 
@@ -26,8 +34,9 @@ from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
-class Estimator:
-    """One estimator (see the module docstring)."""
+class EstimatorSpec:
+    """What one estimator (the ``estimator`` parameter's value, :attr:`name`) decides (see
+    the module docstring)."""
 
     name: str
     #: the cut search traces the representatives' shadow rays (their visibility)
@@ -57,24 +66,26 @@ class Estimator:
         return tuple(k for k, p in (("oriented", "emitter_leaves"),
                                     ("directional", "env_leaves")) if values[p])
 
-    def sampler(self, search, scene, integrator) -> object | None:
+    def light_sampler(self, search, scene, integrator) -> object | None:
         """What draws the estimate below each cut node in a pass: None for ``bounded`` (the
-        search's own estimate), else a :class:`~lightcuts_mi.stochastic.StochasticEstimator`
-        of the pass's trees (``integrator``: its leaves, MIS and path settings)."""
+        search's own estimate), else a :class:`~lightcuts_mi.stochastic.LightSampler` of
+        the pass's trees (``integrator``: its leaves, MIS and path settings)."""
         if self.search_traces_rays:
             return None
-        from .stochastic import StochasticEstimator
+        from .stochastic import LightSampler
 
         i = integrator
-        return StochasticEstimator(search, scene, i.standins, i.near_mis, i.leaf_of_emitter,
-                                   i.mis_heuristic, i.max_depth if i.indirect == "paths" else 0,
-                                   i.rr_depth)
+        return LightSampler(search, scene, i.standins, i.near_mis, i.leaf_of_emitter,
+                            i.mis_heuristic, i.max_depth if i.indirect == "paths" else 0,
+                            i.rr_depth)
 
 
-#: name -> estimator
+#: estimator name (the ``estimator`` parameter's value) -> its spec
 ESTIMATORS = {
-    "bounded": Estimator("bounded", search_traces_rays=True, cut_cap_param="max_cut_size",
-                         max_batch_log2=16, guarantees_error=True),
-    "stochastic": Estimator("stochastic", search_traces_rays=False, cut_cap_param="cut_size",
-                            max_batch_log2=18, guarantees_error=False),
+    "bounded": EstimatorSpec("bounded", search_traces_rays=True,
+                             cut_cap_param="max_cut_size", max_batch_log2=16,
+                             guarantees_error=True),
+    "stochastic": EstimatorSpec("stochastic", search_traces_rays=False,
+                                cut_cap_param="cut_size", max_batch_log2=18,
+                                guarantees_error=False),
 }

@@ -10,22 +10,19 @@ keyed by :class:`SceneSpec`: the file, its modification time, the parameters, th
 a task carries that key, never the scene. The client adds the tasks' sums into the frame's
 in task order, in float64, and develops the film once.
 
-What is the same, bit for bit:
-
-* the image of any number of workers, ``workers=0`` (the same tasks one after the other in
-  this process) included, for the same scene, ``spp``, seed, ``passes_per_task`` and
-  ``tiles``: the tasks never depend on the cluster, each task's sums are the same in every
-  process (:mod:`tests.test_determinism`) and they are added in the same order;
-* that of a one-process ``integrator.render`` of the same ``spp`` and seed when the frame
-  is one tile and every task starts at one of the whole render's camera passes (its first
-  pass a multiple of ``CAMERA_SAMPLES // pixels``, e.g. ``passes_per_task >= spp``). A task
-  that starts elsewhere traces its own camera passes, seeded by its first pass: the image
-  is then another sample of the same estimator, not the same bits.
-
-A frame split into tiles draws each tile's camera samples with a seed of its own (a shared
-seed would repeat one sample pattern in every tile), and each tile's splats reach the
-filter's radius into its neighbours (:meth:`~lightcuts_mi.shading.Splat.reach`): the frame
-is filtered as a whole one is.
+A frame is a function of the scene, ``spp`` and the seed only: every camera sample, and
+every random number of the estimate, is drawn from (seed, pass, pixel of the frame)
+(:class:`~lightcuts_mi.shading.CameraRandom`), the tasks never depend on the cluster, each
+task's sums are the same in every process (:mod:`tests.test_determinism`) and the client
+adds them in task order. So the image of any number of workers, ``workers=0`` (the same
+tasks one after the other in this process) included, and of any ``passes_per_task`` and
+``tiles`` is a one-process ``integrator.render``'s of the same ``spp`` and seed, bit for
+bit. Tiles need a pointwise estimate (coherence ``none``): a mode that shares work between
+the points of a pass (``spatial``, ``sharing``, ``reconstruction``) would end its clusters
+at a tile's edges, so :meth:`Farm.render` refuses tiles for it
+(:meth:`~lightcuts_mi.integrators.base.ManyLightIntegrator.check_tiles`); passes split it
+without changing a bit. Each tile's splats reach the filter's radius into its neighbours
+(:meth:`~lightcuts_mi.shading.Splat.reach`): the frame is filtered as a whole one is.
 
 Faults: a worker that dies is replaced by its nanny and the scheduler re-runs the tasks it
 held elsewhere (``distributed.scheduler.allowed-failures``); an unexpected exception is
@@ -107,11 +104,6 @@ class Task:
         return f"task {self.index} ({which}{where})"
 
 
-def tile_seed(seed: int, t: int) -> int:
-    """The seed of tile ``t`` of a frame split into tiles (each its own sample pattern)."""
-    return (int(seed) * 0x9E3779B1 + (t + 1) * 0xC2B2AE35) & 0x7FFFFFFF
-
-
 def tile_grid(size: Sequence[int], tiles: Sequence[int]) -> list:
     """The ``(x, y, width, height)`` windows of a ``columns x rows`` grid over ``size``
     (rows first), or ``[None]`` for one tile."""
@@ -137,9 +129,8 @@ def plan(spp: int, size: Sequence[int], seed: int = 0, passes_per_task: int | No
     grid = tile_grid(size, tiles)
     tasks = []
     for p0 in range(0, int(spp), ppt):
-        for t, tile in enumerate(grid):
-            tasks.append(Task(len(tasks), (p0, min(p0 + ppt, int(spp))), tile,
-                              int(seed) if tile is None else tile_seed(seed, t)))
+        for tile in grid:
+            tasks.append(Task(len(tasks), (p0, min(p0 + ppt, int(spp))), tile, int(seed)))
     return tasks
 
 
@@ -221,12 +212,12 @@ def run_task(spec: SceneSpec, spp: int, task: Task) -> TaskResult:
             dr.sync_thread()
             res.time_s = time.perf_counter() - t0
         except (ValueError, OSError) as e:
-            from .cli.common import error_line
+            from .scene_io import error_line
 
             res.error = error_line(e)
             return res
         except Exception as e:  # noqa: BLE001  (raised again, naming the worker: retried)
-            from .cli.common import error_line
+            from .scene_io import error_line
 
             where = f"on worker {res.worker}" if res.worker else "in this process"
             raise TaskFailed(f"{where} (pid {res.pid}): {type(e).__name__}: "
@@ -315,6 +306,10 @@ class Farm:
         film = load_film(scene, res=res, params=params)  # (the client only develops)
         size = tuple(int(v) for v in film.crop_size())
         tasks = plan(spp, size, seed, passes_per_task, tiles)
+        if tuple(tiles) != (1, 1):
+            import mitsuba as mi
+
+            mi.load_dict(integrator).check_tiles()   # (before any task is sent)
         spec = SceneSpec.of(scene, res=res, params=params, integrator=integrator,
                             variant=variant, threads=self.threads if self.client else 0)
         frame = _Frame(size)
@@ -409,12 +404,14 @@ class _Frame:
         """The developed film (the integrator's own develop) and the weights."""
         import mitsuba as mi
 
+        from .integrators.base import FilmSums
+
         integ = mi.load_dict(integrator)
         h, w = self.weights.shape
         integ.begin_render(w, h, 1)   # (a render's state, as its develop expects)
-        img = integ._develop(film, mi.Float64(self.image.ravel()),
-                             mi.Float64(self.weights.ravel()), mi.Float64(self.alpha.ravel()),
-                             w, h, True)
+        img = integ.develop(film, FilmSums(mi.Float64(self.image.ravel()),
+                                           mi.Float64(self.weights.ravel()),
+                                           mi.Float64(self.alpha.ravel()), w, h))
         return np.array(img, dtype=np.float32), self.weights
 
 
@@ -422,7 +419,7 @@ class _Frame:
 
 def _task_failure(task: Task, e: BaseException) -> str:
     """One line for a task that raised (or whose workers kept dying)."""
-    from .cli.common import error_line
+    from .scene_io import error_line
 
     name = type(e).__name__
     if isinstance(e, TaskFailed):

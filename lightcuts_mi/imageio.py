@@ -99,8 +99,9 @@ def read_image(path: str) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- EXR
 
-def _encode_exr(tmp_path: str, arr: np.ndarray) -> None:
-    """Encode ``arr`` (float32 (H,W) or (H,W,C)) as EXR at ``tmp_path`` (synchronously)."""
+def encode_exr(tmp_path: str, arr: np.ndarray) -> None:
+    """Encode ``arr`` (float32 (H,W) or (H,W,C)) as EXR at ``tmp_path`` (synchronously,
+    not atomically: :func:`write_exr` writes through it to a temporary file)."""
     import mitsuba as mi
 
     if arr.ndim == 3 and arr.shape[2] == 1:
@@ -117,7 +118,7 @@ def write_exr(path: str, img) -> str:
     """Write a linear float image (np.ndarray (H,W[,C]), mi.TensorXf or mi.Bitmap) as EXR,
     atomically. Returns the absolute path."""
     arr = to_numpy_image(img)
-    return atomic_write(path, lambda tmp: _encode_exr(tmp, arr))
+    return atomic_write(path, lambda tmp: encode_exr(tmp, arr))
 
 
 # ----------------------------------------------------------------------------- PNG

@@ -21,7 +21,7 @@ from typing import Any
 import mitsuba as mi
 
 __all__ = ["SceneError", "load_scene", "scene_bbox_diag", "scene_files", "scene_defaults",
-           "integrator_params", "mitsuba_error_line"]
+           "integrator_params", "mitsuba_error_line", "error_line", "file_resolver"]
 
 
 class SceneError(ValueError):
@@ -62,6 +62,44 @@ def mitsuba_error_line(exc: BaseException, max_lines: int = 3) -> str:
     return f"{out.rstrip(': ')}: {tail}" if tail else out
 
 
+_CPP_PREFIX = re.compile(r"^\s*\[[^\]]*\.cpp:\d+\]\s*")
+#: Mitsuba's wrapper around an error raised while it instantiates a plugin, e.g.
+#: 'At dictionary node "root": failed to instantiate unknown plugin of type "lightcuts": '
+#: ('unknown': Mitsuba's PluginManager has no type for a plugin registered from Python and
+#: loaded with mi.load_dict; an XML element gives its tag, 'integrator', and its location,
+#: which is kept) or 'Found 1 unreferenced property in unknown plugin of type "lightcuts"'
+_DICT_NODE = re.compile(r'(?:At|While loading) dictionary node "root":\s*')
+_CPP_INNER = re.compile(r"\[[\w./-]+\.cpp:\d+\]\s*")   # a nested error's own prefix
+_INSTANTIATE = re.compile(r'failed to instantiate (\w+) plugin of type "([^"]*)":\s*')
+_PLUGIN_OF_TYPE = re.compile(r'\b(\w+) plugin of type "([^"]*)"')
+
+
+def _plugin(kind: str, name: str) -> str:
+    from . import INTEGRATORS
+
+    if kind == "unknown":   # (ours are integrators)
+        kind = "integrator" if name in INTEGRATORS else "plugin"
+    return f"{kind} '{name}'"
+
+
+def strip_mitsuba_wrapper(text: str) -> str:
+    """``text`` without Mitsuba's wrapper around a plugin's own error: the top-level
+    dictionary node, source locations, and 'failed to instantiate unknown plugin of type
+    "X": ' -> "integrator 'X': " (an XML element's own kind is kept, and so is its file
+    location)."""
+    text = _CPP_INNER.sub("", _DICT_NODE.sub("", text))
+    text = _INSTANTIATE.sub(lambda m: _plugin(*m.groups()) + ": ", text)
+    return _PLUGIN_OF_TYPE.sub(lambda m: _plugin(*m.groups()), text)
+
+
+def error_line(exc: BaseException) -> str:
+    """One readable line for an exception (:func:`mitsuba_error_line`), without Mitsuba's
+    wrapper around a plugin's own message (:func:`strip_mitsuba_wrapper`): what the command
+    line and the farm print."""
+    text = strip_mitsuba_wrapper(_CPP_PREFIX.sub("", mitsuba_error_line(exc)))
+    return text or type(exc).__name__
+
+
 def _require_variant() -> str:
     v = mi.variant()
     if v is None:
@@ -70,8 +108,10 @@ def _require_variant() -> str:
     return v
 
 
-def _file_resolver():
-    """The resolver used when loading (global in Mitsuba >= 3.9, per-thread before)."""
+def file_resolver():
+    """Mitsuba's file resolver that scene loading uses (global in Mitsuba >= 3.9,
+    per-thread before): :func:`load_scene` prepends the scene's folder to it for the load
+    and restores it after."""
     if hasattr(mi, "file_resolver"):
         return mi.file_resolver()
     return mi.Thread.thread().file_resolver()
@@ -84,7 +124,7 @@ class _PrependedResolverPath:
         self.folder = folder
 
     def __enter__(self):
-        self.fr = _file_resolver()
+        self.fr = file_resolver()
         self.saved = [str(p) for p in self.fr]
         self.fr.prepend(self.folder)
         return self

@@ -38,10 +38,16 @@ class ShadingPoints:
     pos: object = None       #: the camera sample's position in the crop window (Point2f,
                              #: pixels): where the reconstruction filter splats it
     depth: int = 0           #: the path depth of the points (the camera's delta bounces)
+    #: pixel index in the film's crop window (a tile's pixels have their frame's index;
+    #: default: ``pixel``): with the pass, the key of the point's random numbers, so that
+    #: a point's estimate does not depend on how the frame is split into tiles
+    film_pixel: object = None
 
     def __post_init__(self):
         if self.bsdf is None:
             self.bsdf = self.si.bsdf()
+        if self.film_pixel is None:
+            self.film_pixel = self.pixel
 
     @property
     def count(self) -> int:
@@ -56,8 +62,8 @@ class ShadingPoints:
                             dr.gather(mi.BSDFPtr, self.bsdf, idx),
                             None if self.sample is None else dr.gather(mi.UInt32, self.sample, idx),
                             None if self.pos is None else dr.gather(mi.Point2f, self.pos, idx),
-                            self.depth)
-        dr.eval(out.si, out.weight, out.pixel, out.bsdf)
+                            self.depth, dr.gather(mi.UInt32, self.film_pixel, idx))
+        dr.eval(out.si, out.weight, out.pixel, out.bsdf, out.film_pixel)
         return out
 
     def slice(self, start: int, stop: int) -> "ShadingPoints":
@@ -83,6 +89,11 @@ class CameraPass:
     #: pixels each side of a tile that its samples' splats reach (``emitted``, ``weights``
     #: and ``alpha`` cover ``(width + 2 border) x (height + 2 border)``; 0 for a whole frame)
     border: int = 0
+    origin: tuple = (0, 0)   #: the tile's first pixel in the crop window ((0, 0): a frame)
+
+    def splat(self, film: "mi.Film") -> "Splat":
+        """The :class:`Splat` of this pass's window (its size, border and origin)."""
+        return Splat(film, self.width, self.height, self.border, self.origin)
 
     def of_sample(self, s: int) -> "CameraPass":
         """The points of sample ``s`` of every pixel (one pass of a progressive render;
@@ -93,7 +104,8 @@ class CameraPass:
                 else dr.arange(mi.UInt32, p.count)
             if dr.width(idx):
                 pts.append(p.take(idx))
-        return CameraPass(pts, None, self.width, self.height, 1, border=self.border)
+        return CameraPass(pts, None, self.width, self.height, 1, border=self.border,
+                          origin=self.origin)
 
 
 class Splat:
@@ -103,9 +115,14 @@ class Splat:
     radius, ``w`` the filter's ``eval``; the image is the sum divided by the sum of the
     weights (:attr:`CameraPass.weights`). Sums are in float64 and so independent of the
     order in which the threads add (the same seed gives the same image). A box filter of
-    radius 0.5 is the pixel's own samples' mean."""
+    radius 0.5 is the pixel's own samples' mean. The target is the window of ``width x
+    height`` pixels at ``origin`` (a tile; plus ``border``): the weights are computed in
+    the crop window's coordinates, so a tile's are the whole frame's, bit for bit."""
 
-    def __init__(self, film: "mi.Film", width: int, height: int, border: int = 0):
+    def __init__(self, film: "mi.Film", width: int, height: int, border: int = 0,
+                 origin: tuple = (0, 0)):
+        #: opaque: one kernel for every tile of a size
+        self.origin = (dr.opaque(mi.Int32, int(origin[0])), dr.opaque(mi.Int32, int(origin[1])))
         self.rfilter = film.rfilter()
         self.radius = float(self.rfilter.radius())
         self.taps = int(np.floor(2 * self.radius)) + 1
@@ -129,8 +146,8 @@ class Splat:
                 ix, iy = lo.x + tx, lo.y + ty
                 dx = mi.Float(ix) + 0.5 - pos.x
                 dy = mi.Float(iy) + 0.5 - pos.y
-                if b:   # (the target's pixels, border included)
-                    ix, iy = ix + b, iy + b
+                # (the target's pixels, border included)
+                ix, iy = ix - self.origin[0] + b, iy - self.origin[1] + b
                 ok = (ix >= 0) & (ix < self.width + 2 * b) & (iy >= 0) & \
                     (iy < self.height + 2 * b) & (dr.abs(dx) <= r) & (dr.abs(dy) <= r)
                 w = self.rfilter.eval(dx, ok) * self.rfilter.eval(dy, ok)
@@ -147,35 +164,68 @@ class Splat:
                 scatter_add(target, mi.Float64(w * v), pixel * channels + c, ok)
 
 
+class CameraRandom:
+    """The random numbers of a camera pass's samples, one PCG32 stream per sample, seeded
+    by (the render's seed, the sample's pass, its pixel in the film's crop window) alone:
+    a camera sample is the same whatever the passes traced together, the passes of a farm
+    task and the tiles of the frame (Mitsuba's ``independent`` sampler's numbers, but keyed
+    by the sample instead of by its lane in the wavefront; the scene's sampler sets only
+    the sample count)."""
+
+    PASS_MIX = 0x85EBCA6B   #: the pass's term of a stream's key (wrapping)
+
+    def __init__(self, seed: int, passes: "mi.UInt32", film_pixel: "mi.UInt32"):
+        # opaque: a literal seed would compile a camera pass per render
+        key = dr.opaque(mi.UInt32, (int(seed) * 0x9E3779B1) & 0xFFFFFFFF) \
+            + passes * self.PASS_MIX
+        s0, s1 = mi.sample_tea_32(film_pixel, key)
+        q0, q1 = mi.sample_tea_32(key, film_pixel ^ 0x7F4A7C15)
+        self.rng = mi.PCG32()
+        self.rng.seed(mi.UInt64(s0) | (mi.UInt64(s1) << 32),
+                      mi.UInt64(q0) | (mi.UInt64(q1) << 32))
+
+    def next_1d(self, active=True) -> "mi.Float":
+        return self.rng.next_float32(active)
+
+    def next_2d(self, active=True) -> "mi.Point2f":
+        x = self.rng.next_float32(active)
+        return mi.Point2f(x, self.rng.next_float32(active))
+
+
 def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                 max_delta_depth: int, emitters: bool = True, max_depth: int = -1,
-                tile=None) -> CameraPass:
-    """Trace primary rays (and delta chains) and collect the shading points.
+                tile=None, first_pass: int = 0) -> CameraPass:
+    """Trace primary rays (and delta chains) and collect the shading points: one sample per
+    pixel of each of the passes ``first_pass ... first_pass + spp - 1``, drawn by
+    :class:`CameraRandom` (a function of ``seed``, the pass and the pixel).
     ``emitters=False``: leave the radiance of the emitters seen directly out
     (``hide_emitters``, as ``path``'s: those seen through mirrors and glass stay; their
     lookup costs about a second per call with thousands of emitters). ``max_depth``: as
     ``path``'s (-1: unbounded): an emitter hit at delta depth k counts if k < max_depth,
     and the hit becomes a shading point (lit) if k + 1 < max_depth. ``tile``: ``(x, y,
     width, height)``, a window of the film's crop window to trace alone (pixel indices
-    and positions are the tile's; the sums have a border of :meth:`Splat.reach`)."""
+    are the tile's, positions the crop window's, as a whole frame's samples, bit for bit;
+    the sums have a border of :meth:`Splat.reach`)."""
     film = sensor.film()
     size = film.crop_size()
     w, h = (int(size[0]), int(size[1])) if tile is None else (int(tile[2]), int(tile[3]))
     border = 0 if tile is None else Splat.reach(film)
     n = w * h * spp
-    sampler = sensor.sampler().clone()
-    sampler.seed(seed, n)
     idx = dr.arange(mi.UInt32, n)
     pixel = idx // spp
-    splat = Splat(film, w, h, border)
+    # the frame's pixel index (opaque tile offsets: one kernel for every tile of a size)
+    x0, y0 = (0, 0) if tile is None else (int(tile[0]), int(tile[1]))
+    fx = pixel % w + dr.opaque(mi.UInt32, x0)   # (opaque: one kernel for every tile of a size)
+    fy = pixel // w + dr.opaque(mi.UInt32, y0)
+    film_pixel = fy * int(size[0]) + fx
+    sampler = CameraRandom(seed, dr.opaque(mi.UInt32, int(first_pass)) + idx % spp, film_pixel)
+    splat = Splat(film, w, h, border, (x0, y0))
     # a sample's position may lie in the filter's reach of neighbouring pixels: Mitsuba's
-    # films draw samples over the pixel only (sample_border off), and so does this pass
-    pos = mi.Point2f(mi.Float(pixel % w), mi.Float(pixel // w)) + sampler.next_2d()
+    # films draw samples over the pixel only (sample_border off), and so does this pass;
+    # in the crop window (a tile's samples are the frame's, bit for bit)
+    pos = mi.Point2f(mi.Float(fx), mi.Float(fy)) + sampler.next_2d()
     # the sensor maps [0, 1]^2 to the crop window (as in Mitsuba's SamplingIntegrator)
-    pos_crop = mi.Vector2f(pos)
-    if tile is not None:   # (opaque: one kernel for every tile of a size)
-        pos_crop += mi.Vector2f(dr.opaque(mi.Float, tile[0]), dr.opaque(mi.Float, tile[1]))
-    pos_adj = pos_crop * dr.rcp(mi.ScalarVector2f(size))
+    pos_adj = mi.Vector2f(pos) * dr.rcp(mi.ScalarVector2f(size))
     time = sensor.shutter_open()
     if sensor.shutter_open_time() > 0:
         time += sampler.next_1d() * sensor.shutter_open_time()
@@ -217,7 +267,8 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                                         dr.gather(mi.UInt32, pixel, sel),
                                         dr.gather(mi.BSDFPtr, bsdf, sel),
                                         sample=dr.gather(mi.UInt32, idx % spp, sel),
-                                        pos=dr.gather(mi.Point2f, pos, sel), depth=depth))
+                                        pos=dr.gather(mi.Point2f, pos, sel), depth=depth,
+                                        film_pixel=dr.gather(mi.UInt32, film_pixel, sel)))
         active = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)
         if depth == max_delta_depth or not dr.any(active) or depth + 1 == max_depth:
             break
@@ -227,7 +278,7 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         ray = si.spawn_ray(si.to_world(bs.wo))
         dr.eval(ray, throughput, active, emitted)
     dr.eval(emitted, weights, alpha)
-    return CameraPass(points, emitted, w, h, spp, weights, alpha, border)
+    return CameraPass(points, emitted, w, h, spp, weights, alpha, border, (x0, y0))
 
 
 def accumulate(target: "mi.Float64", pts: ShadingPoints, radiance: "mi.Color3f",

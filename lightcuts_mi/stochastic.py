@@ -6,7 +6,7 @@ light ``l_n``, drawn below n by a descent: at each inner node the walk goes to c
 probability ``w(c) / (w(left) + w(right))`` and ``p(l_n | n)`` is the product of those
 choices. For any cut chosen independently of these random numbers and any ``w`` that is
 > 0 wherever a light can contribute, the estimate is unbiased with respect to the exact
-VPL sum (docs/DESIGN.md §4). ``w`` is :meth:`StochasticEstimator.importance`:
+VPL sum (docs/DESIGN.md §4). ``w`` is :meth:`LightSampler.importance`:
 the material bound times intensity times a distance-clamped geometric bound, so a near
 light in a big cluster is drawn often, and a glossy lobe draws the lights in its peak.
 
@@ -29,22 +29,23 @@ MIS (``mis``, on by default): every point also draws one BSDF direction (its smo
 the camera pass follows the delta ones). An emitter it hits that a leaf stands for adds
 ``f L_e / p_b`` with the weight of ``p_b`` against ``p(leaf | cut) p_e`` (balance or power
 heuristic), and each leaf's own sample gets the complementary weight: ``p(leaf | cut)`` is
-the probability that the point's cut draws the leaf (:meth:`StochasticEstimator.
+the probability that the point's cut draws the leaf (:meth:`LightSampler.
 leaf_probability`: the cut node that holds it, then the descent's choices toward it, as
 pbrt-v4's ``BVHLightSampler::PMF``), the very number the descent drew it with, so the
 two weights of a direction sum to 1. On a near-specular lobe the BSDF direction finds the
 bulb that a light drawn by importance misses. The variance it removes, split by material,
-is measured by ``benchmarks/bench_mis_variance.py`` (README).
+is measured by ``benchmarks/bench_mis_variance.py`` (docs/results.md).
 
 Path-traced indirect light (``max_depth``, ``indirect="paths"``): the BSDF direction
 continues a path; every vertex it reaches is estimated like a point whose cut is the trees'
 roots (one light per kind), with its own BSDF direction (every lobe: a delta lobe sees the
-emitters whole), Russian roulette as ``path``'s: :meth:`StochasticEstimator.estimate`.
+emitters whole), Russian roulette as ``path``'s: :meth:`LightSampler.estimate`.
 
 The random number of each (point, node) entry, and of each level of its descent, is a
-hash of the point's pixel, the node, the level and the render key (seed, the point's
-pass): the same seed gives the same image, and the estimate of a point does not depend on
-the batch, nor on whether its pass is shaded alone or with the other passes of its camera
+hash of the point's pixel in the film (``ShadingPoints.film_pixel``: a tile's pixel has its
+frame's index), the node, the level and the render key (seed, the point's pass): the same
+seed gives the same image, and the estimate of a point does not depend on the batch, on
+the tiles, nor on whether its pass is shaded alone or with the other passes of its camera
 pass (pass-independent lights: ``integrators.base``).
 """
 from __future__ import annotations
@@ -66,7 +67,7 @@ EMITTER_LEAF_SIZE = 0.125
 #: leaves (samples of a cut) that stand for one environment emitter, each for its share
 ENV_LEAVES = 16
 #: share of an emitter leaf's directions drawn by the BSDF (one-sample MIS) at points near
-#: an emitter that Mitsuba samples by area (:meth:`StochasticEstimator._emitter_sample`)
+#: an emitter that Mitsuba samples by area (:meth:`LightSampler._emitter_sample`)
 NEAR_BSDF_SHARE = 0.5
 
 
@@ -149,10 +150,12 @@ def mis_weight(a, b, heuristic: str = "balance"):
     return dr.select(s > 0, a / s, 0.0)
 
 
-class StochasticEstimator:
-    """Estimates of points from their cuts, one sampled light (and ray) per cut node, plus,
-    with ``bsdf_mis``, one BSDF sample per point combined with the emitter leaves by MIS,
-    and with ``max_depth`` path-traced indirect light (see :meth:`estimate`)."""
+class LightSampler:
+    """The light sampler of stochastic lightcuts (``estimator="stochastic"``; as pbrt-v4's
+    ``BVHLightSampler`` over the light tree): estimates of points from their cuts, one
+    light sampled (and its ray traced) below each cut node, plus, with ``bsdf_mis``, one
+    BSDF sample per point combined with the emitter leaves by MIS, and with ``max_depth``
+    path-traced indirect light (see :meth:`estimate`)."""
 
     def __init__(self, search, scene: "mi.Scene", standins: dict | None = None,
                  near_mis: bool = True, leaf_of_emitter: dict | None = None,
@@ -222,7 +225,7 @@ class StochasticEstimator:
             # Russian roulette (path's rule, on the throughput with the camera weight)
             if depth >= self.rr_depth:
                 q = dr.minimum(dr.max(beta * vpts.weight), 0.95)
-                u = mi.sample_tea_float32(vpts.pixel * 0x9E3779B1 + 0x68E31DA4,
+                u = mi.sample_tea_float32(vpts.film_pixel * 0x9E3779B1 + 0x68E31DA4,
                                           vkey ^ 0x1B873593)
                 alive = u < q
                 beta = beta / dr.select(alive, q, 1.0)
@@ -274,7 +277,7 @@ class StochasticEstimator:
             if not dr.width(point):
                 continue
             tree = s.trees[kind]
-            seed = dr.gather(mi.UInt32, pts.pixel, point) * 0x9E3779B1 + node
+            seed = dr.gather(mi.UInt32, pts.film_pixel, point) * 0x9E3779B1 + node
             k = dr.gather(mi.UInt32, pkey, point)
             light, pdf = self.descend(tree, pdata, point, node, seed, k)
             shares = self.standins.get(kind)
@@ -328,7 +331,7 @@ class StochasticEstimator:
         their random key). ``delta_lobes``: ``ctx`` holds delta lobes (a path vertex)."""
         P = pts.count
         si, bsdf = pts.si, pts.bsdf
-        seed = pts.pixel * 0x9E3779B1 + 0x7F4A7C15
+        seed = pts.film_pixel * 0x9E3779B1 + 0x7F4A7C15
         u1 = mi.sample_tea_float32(seed, pkey ^ 0x2545F491)
         u2 = mi.Point2f(mi.sample_tea_float32(seed, pkey ^ 0x9E3779B9),
                         mi.sample_tea_float32(seed, pkey ^ 0x61C88647))
@@ -374,10 +377,10 @@ class StochasticEstimator:
         vpts = ShadingPoints(vsi, dr.gather(mi.Color3f, pts.weight, go),
                              dr.gather(mi.UInt32, pts.pixel, go), vsi.bsdf(),
                              None if pts.sample is None else dr.gather(mi.UInt32, pts.sample, go),
-                             None, pts.depth + 1)
+                             None, pts.depth + 1, dr.gather(mi.UInt32, pts.film_pixel, go))
         vkey = dr.gather(mi.UInt32, pkey, go) * self.DEPTH_MIX + 0x27D4EB2F
         out = (vpts, go, dr.gather(mi.Color3f, w, go), vkey)
-        dr.eval(vpts.si, vpts.bsdf, vpts.weight, vpts.pixel, out[2], vkey)
+        dr.eval(vpts.si, vpts.bsdf, vpts.weight, vpts.pixel, vpts.film_pixel, out[2], vkey)
         return L, traced, out
 
     def leaf_probability(self, kind: str, pdata: dict, cut, leaf, query, P: int) -> "mi.Float":

@@ -1,18 +1,18 @@
-"""lightcuts_mi.bench and ``lightcuts-mi bench``: rows files, settings, and a tiny sweep run
-as a user would (subprocess), checked for the columns and finite errors."""
+"""lightcuts_mi.bench and ``lightcuts-mi bench``: rows files, settings, the sweeps' jobs on
+the scene paths given, and tiny sweeps run as a user would (subprocess), checked for the
+columns and finite errors. (benchmarks/lab.py, the project's presets: test_notebooks.py.)"""
 import json
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from conftest import ROOT, assert_usage_error, cli
 from lightcuts_mi import bench
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 COURTYARD = os.path.join(ROOT, "scenes", "courtyard.xml")
+LIGHTS = {s: os.path.join(ROOT, "scenes", f"lights_{s}.xml") for s in ("disk", "sphere")}
 #: columns every row has (issue 6: scene, resolution, mode, repeats, time and phases,
 #: speedup, nodes and rays per pixel, errors vs brute force and path tracer, spatial's)
 COLUMNS = ("sweep", "scene", "resolution", "mode", "repeats", "time", "time_camera_s",
@@ -22,19 +22,6 @@ COLUMNS = ("sweep", "scene", "resolution", "mode", "repeats", "time", "time_came
 TINY = ["--quick", "--scene", COURTYARD, "--res", "32x24", "--modes", "none", "spatial",
         "--area-vpls", "64", "--env-vpls", "64", "--indirect-vpls", "256", "--ref-spp", "4",
         "--bf-points", "256"]
-
-
-def cli(*args, cwd=None, timeout=120):
-    return subprocess.run([sys.executable, "-m", "lightcuts_mi", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout)
-
-
-def assert_usage_error(p, *mentions):
-    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("lightcuts-mi: error: "), p.stderr
-    for m in mentions:
-        assert m in lines[0], (m, lines[0])
 
 
 # ----------------------------------------------------------------------------- rows files
@@ -70,34 +57,58 @@ def test_format_table_chunks_line_up():
 
 def test_config_validation_and_presets():
     with pytest.raises(ValueError, match="unknown coherence mode"):
-        bench.preset("tiny", modes=("none", "bogus")).validate()
+        bench.preset("quick", modes=("none", "bogus")).validate()
     with pytest.raises(ValueError, match="repeats"):
-        bench.preset("tiny", repeats=0).validate()
-    with pytest.raises(ValueError, match="unknown preset"):
+        bench.preset("quick", repeats=0).validate()
+    with pytest.raises(ValueError, match="unknown preset 'huge'; accepted: full, quick"):
         bench.preset("huge")
     q = bench.preset("quick", repeats=None)          # None: keep the preset's value
     assert q.repeats == 1 and q.resolutions == ((160, 120), (80, 60))
+    assert q.scene is None and q.light_scenes == ()   # the presets name no scene
+    mine = bench.preset("mine", presets={"mine": {"repeats": 7}}, warmup=0)
+    assert (mine.repeats, mine.warmup) == (7, 0)
     assert bench.BenchConfig().resolutions[0] == (1024, 768)
     assert bench.BenchConfig().modes == ("none", "reconstruction", "sharing", "spatial")
 
 
-def test_plan_skips_missing_light_scenes(tmp_path):
-    msgs = []
-    cfg = bench.preset("tiny", scenes_dir=str(tmp_path))
-    assert bench.plan(cfg, ("lights",), log=msgs.append) == []
-    assert len(msgs) == 1 and "lights_disk.xml" in msgs[0] and "skipping" in msgs[0]
-    jobs = bench.plan(cfg, ("resolution",), log=msgs.append)
-    assert [j.res for j in jobs] == [(48, 36), (32, 24)]
-    assert all(j.modes[0] == "none" for j in jobs)
-    assert jobs[0].vpl["area_vpls"] == 64             # the preset's override wins
+def test_plan_takes_scene_paths(tmp_path):
+    cfg = bench.preset("quick", scene=COURTYARD, light_scenes=list(LIGHTS.values()),
+                       modes=("spatial", "none"), vpls={"area_vpls": 64})
+    jobs = bench.plan(cfg, ("resolution", "lights"))
+    res = [j for j in jobs if j.sweep == "resolution"]
+    assert [(j.scene, j.res) for j in res] == [(COURTYARD, (160, 120)), (COURTYARD, (80, 60))]
+    assert all(j.modes == ("none", "spatial") and j.light == "" for j in res)  # baseline first
+    assert res[0].vpl["area_vpls"] == 64              # the override wins over DEFAULT_VPLS
+    lights = [j for j in jobs if j.sweep == "lights"]
+    # 'light': the stems less their common prefix; each lamp in cfg.light_vpls VPLs
+    assert [(j.light, j.scene, j.res) for j in lights] == [
+        (s, p, (160, 120)) for s, p in LIGHTS.items()]
+    assert all(j.vpl["area_vpls"] == 256 and j.modes == ("none", "spatial") for j in lights)
+    one = bench.plan(bench.preset("quick", light_scenes=[LIGHTS["disk"]]), ("lights",))
+    assert one[0].light == "lights_disk"              # a single scene: its whole stem
+    with pytest.raises(ValueError, match="resolution sweep: no scene"):
+        bench.plan(bench.preset("quick"), ("resolution",))
+    with pytest.raises(ValueError, match="light-complexity sweep: no scenes"):
+        bench.plan(bench.BenchConfig(scene=COURTYARD), ("lights",))
+    missing = str(tmp_path / "lights_cone.xml")
+    with pytest.raises(FileNotFoundError, match="lights_cone.xml"):
+        bench.plan(bench.preset("quick", light_scenes=[LIGHTS["disk"], missing]), ("lights",))
+    with pytest.raises(ValueError, match="unknown sweep 'diagonal'"):
+        bench.plan(cfg, ("diagonal",))
 
 
-def test_scene_vpl_defaults():
+def test_scene_vpl_defaults(tmp_path):
+    """DEFAULT_VPLS < the scene's own lightcuts integrator values < the overrides; no
+    scene is known by its name (room.xml gets the defaults too)."""
     assert bench.sweep_vpl_params(COURTYARD) == bench.DEFAULT_VPLS
-    room = os.path.join(ROOT, "scenes", "room.xml")
-    if os.path.isfile(room):
-        assert bench.sweep_vpl_params(room)["indirect_vpls"] == 32000
-        assert bench.sweep_vpl_params(room, {"indirect_vpls": 10})["indirect_vpls"] == 10
+    assert bench.sweep_vpl_params(os.path.join(ROOT, "scenes", "room.xml")) == bench.DEFAULT_VPLS
+    own = tmp_path / "own.xml"
+    own.write_text('<scene version="3.0.0"><integrator type="lightcuts">'
+                   '<integer name="indirect_vpls" value="77"/>'
+                   '<integer name="max_cut_size" value="9"/></integrator></scene>')
+    assert bench.sweep_vpl_params(str(own)) == {**bench.DEFAULT_VPLS, "indirect_vpls": 77}
+    assert bench.sweep_vpl_params(str(own), {"indirect_vpls": 10, "env_vpls": None}) == \
+        {**bench.DEFAULT_VPLS, "indirect_vpls": 10}
 
 
 # ----------------------------------------------------------------------------- the CLI
@@ -138,12 +149,39 @@ def test_bench_json_no_images(tmp_path):
     assert not (tmp_path / "rows_images").exists()
 
 
+def test_bench_lights_sweep_takes_scene_paths(tmp_path):
+    """--sweep lights on the scene files given: a row per file and mode, labelled by shape."""
+    out = tmp_path / "lights.json"
+    p = cli("bench", "--sweep", "lights", "--light-scenes", *LIGHTS.values(), "--quick",
+            "--res", "24x18", "--modes", "none", "spatial", "--ref-spp", "4", "--bf-points",
+            "64", "--no-images", "-o", out, "--cache-dir", tmp_path / "ref", cwd=tmp_path,
+            timeout=300)
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(out.read_text())
+    assert [(r["light"], r["scene"], r["mode"]) for r in rows] == [
+        (s, f"lights_{s}", m) for s in LIGHTS for m in ("none", "spatial")]
+    assert all(r["sweep"] == "lights" and r["resolution"] == "24x18" for r in rows)
+    assert all(0 <= r["err_bf_mean"] < 0.1 for r in rows)   # (sphere lamps at 24x18: ~5%)
+    assert [r["clusters"] is None for r in rows] == [True, False, True, False]  # spatial's
+    assert all(r["vpls"] == 16 * 256 for r in rows)   # 16 lamps of 256 VPLs each
+    assert "speedup of spatial over none: disk " in p.stdout and ", sphere " in p.stdout
+
+
 @pytest.mark.parametrize("args, mention", [
-    (["-o", "rows.txt"], ".csv or .json"),
-    (["--modes", "none", "bogus"], "bogus"),
+    (["-o", "rows.txt", "--scene", COURTYARD], ".csv or .json"),
+    (["--modes", "none", "bogus", "--scene", COURTYARD], "bogus"),
     (["--res", "32"], "WIDTHxHEIGHT"),
     (["--scene", "missing.xml"], "missing.xml"),
     (["--sweep", "diagonal"], "--sweep"),
+    ([], "needs --scene PATH"),                                   # the default sweep
+    (["--sweep", "equal-time"], "needs --scene PATH"),
+    (["--sweep", "lights"], "needs --light-scenes A.xml"),
+    (["--sweep", "both", "--scene", COURTYARD], "needs --light-scenes"),
+    (["--sweep", "lights", "--light-scenes", LIGHTS["disk"], "missing_lamp.xml"],
+     "missing_lamp.xml"),
+    (["--scene", COURTYARD, "--light-scenes", LIGHTS["disk"]], "takes no --light-scenes"),
+    (["--sweep", "lights", "--scene", COURTYARD, "--light-scenes", LIGHTS["disk"]],
+     "takes no --scene"),
 ])
 def test_bench_usage_errors(tmp_path, args, mention):
     p = cli("bench", *args, cwd=tmp_path)
@@ -153,4 +191,5 @@ def test_bench_usage_errors(tmp_path, args, mention):
 
 def test_bench_help_has_an_example():
     p = cli("bench", "--help")
-    assert p.returncode == 0 and "lightcuts-mi bench --quick" in p.stdout
+    assert p.returncode == 0 and "lightcuts-mi bench --quick --scene " in p.stdout
+    assert "--light-scenes" in p.stdout

@@ -3,7 +3,7 @@ roughdielectric (reflection + transmission), thindielectric, mask, blendbsdf, bu
 normalmap, pplastic and nestings of them with twosided (principled, principledthin:
 tests/test_bounds_principled.py).
 
-Same style as tests/test_bounds.py (whose helpers are reused): random BSDF parameters, points,
+Same style as tests/test_bounds.py (helpers shared in conftest.py): random BSDF parameters, points,
 boxes of light positions; Mitsuba's ``bsdf.eval`` of directions inside a box must never exceed
 ``m_upper``; the table must not list the BSDF as unbounded.
 """
@@ -16,24 +16,11 @@ import drjit as dr
 import mitsuba as mi
 
 from lightcuts_mi import bounds as B
-from test_bounds import (BOX_TYPES, SETTINGS, assert_le, eval_and_bound, random_bsdf, rgb, set_alpha,
-                         unit)
+from conftest import (SETTINGS, assert_le, bitmap, eval_and_bound, random_bsdf, random_normalmap,
+                      random_side, refracted, rgb, run_family, set_alpha, unit)
 
 
 # ----------------------------------------------------------------------------- generators
-
-def bitmap(rng, channels, lo=0.0, hi=1.0, res=8):
-    return mi.Bitmap(rng.uniform(lo, hi, (res, res, channels)).astype(np.float32))
-
-
-def random_normalmap(rng):
-    """Random normals with z >= 0.35 (tilts up to ~70 deg), stored as (n + 1) / 2."""
-    res = 8
-    nrm = rng.normal(size=(res, res, 3))
-    nrm[..., 2] = np.abs(nrm[..., 2]) + 0.35 * np.linalg.norm(nrm, axis=-1)
-    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
-    return mi.Bitmap(((nrm + 1) / 2).astype(np.float32))
-
 
 def weight_param(rng):
     """A blend weight / opacity: constant or a bitmap texture."""
@@ -110,39 +97,6 @@ def random_composite(family, rng, alpha, dist, eta):
             d = {"type": "twosided", "inner": d}
         return d
     raise AssertionError(family)
-
-
-def random_side(rng, n, back):
-    wo = unit(rng, 1)[0]
-    if (np.dot(wo, n) < 0) != back:
-        wo = -wo
-    if abs(np.dot(wo, n)) < 0.02:
-        wo = wo + 0.05 * n * (-1 if back else 1)
-        wo /= np.linalg.norm(wo)
-    return wo
-
-
-def refracted(wo, n, eta):
-    """Refraction of the camera direction wo through the surface (relative eta of wo's side),
-    or None (total internal reflection)."""
-    c = float(np.dot(wo, n))
-    nn = n if c > 0 else -n
-    c = abs(c)
-    e = eta if np.dot(wo, n) > 0 else 1 / eta
-    s2 = (1 - c * c) / (e * e)
-    if s2 >= 1:
-        return None
-    t = -wo / e + (c / e - np.sqrt(1 - s2)) * nn
-    return t / np.linalg.norm(t)
-
-
-def run_family(d, rng, n, wo, eta=1.5, k=24, s=256, spread=0.0):
-    refl = 2 * np.dot(wo, n) * n - wo
-    peaks = [refl, -wo]
-    t = refracted(wo, n, eta)
-    if t is not None:
-        peaks.append(t)
-    return eval_and_bound(d, rng, n, wo, BOX_TYPES, k=k, s=s, spread=spread, peaks=peaks)
 
 
 # ----------------------------------------------------------------------------- tests

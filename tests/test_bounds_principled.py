@@ -15,8 +15,8 @@ import drjit as dr
 import mitsuba as mi
 
 from lightcuts_mi import bounds as B
-from test_bounds import SETTINGS, assert_le, rgb, shading_point, unit
-from test_bounds_composite import bitmap, random_normalmap, random_side, run_family
+from conftest import (SETTINGS, assert_le, bitmap, random_normalmap, random_side, rgb, run_family,
+                      shading_point, unit)
 
 
 # ----------------------------------------------------------------------------- generators

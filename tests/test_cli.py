@@ -13,36 +13,11 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import ROOT, assert_usage_error, cli
 from lightcuts_mi.imageio import read_image, write_exr
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CBOX_AREA = os.path.join(ROOT, "scenes", "cbox_area.xml")
 STAT_KEYS = ("vpls_total", "shadow_rays", "time_total_s")
-
-
-def cli(*args, cwd=None, timeout=120, env=None):
-    """Run ``python -m lightcuts_mi ARGS``; returns the CompletedProcess (text mode).
-    ``env``: variables to set (None values: removed) over this process's environment."""
-    full = None
-    if env is not None:
-        full = {**os.environ, **{k: v for k, v in env.items() if v is not None}}
-        for k in (k for k, v in env.items() if v is None):
-            full.pop(k, None)
-    return subprocess.run([sys.executable, "-m", "lightcuts_mi", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout, env=full)
-
-
-def assert_usage_error(p, *mentions, foreign_lines=0):
-    """Exit status 2, exactly one stderr line 'lightcuts-mi: error: ...' naming ``mentions``
-    (after ``foreign_lines`` lines that Dr.Jit itself prints, for a libLLVM it refuses)."""
-    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
-    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout, p.stderr
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 + foreign_lines, p.stderr
-    line = lines[-1]
-    assert line.startswith("lightcuts-mi: error: "), line
-    for m in mentions:
-        assert m in line, (m, line)
 
 
 @pytest.fixture
@@ -370,7 +345,7 @@ def test_error_line_strips_mitsubas_wrapper():
     ValueError in a RuntimeError: its text after a prefix and a traceback), and the line
     the command line makes of it; an XML element keeps its location."""
     import mitsuba as mi
-    from lightcuts_mi.cli.common import error_line
+    from lightcuts_mi.scene_io import error_line
 
     def raised(load):
         with pytest.raises(RuntimeError) as info:

@@ -7,12 +7,10 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from conftest import SCENES, VARIANT, cbox
+from conftest import SCENE_VPLS, SCENES, VARIANT, cbox, compiled_kernels
 from lightcuts_mi.cutsearch import CutSearch, over_cut
 from lightcuts_mi.scene_io import load_scene
 from lightcuts_mi.shading import camera_pass
-from test_kernel_cache import _compiled
-from test_lightcuts import SCENE_VPLS
 
 RES = (24, 24)
 
@@ -221,15 +219,15 @@ def test_loop_renders_after_the_first_compile_no_kernels():
     integ = mi.load_dict({"type": "lightcuts", "cut_engine": "loop", "area_vpls": 256,
                           "env_vpls": 256, "indirect_vpls": 1024})
     for seed in range(2):
-        _compiled(integ, scene, seed)
-    later = [_compiled(integ, scene, seed) for seed in (5, 9)]
+        compiled_kernels(integ, scene, seed)
+    later = [compiled_kernels(integ, scene, seed) for seed in (5, 9)]
     assert all(len(c) <= 2 for c in later), later
 
 
 def test_local_heap_pops_the_largest_bound_per_lane():
     """The lanes' heaps (local memory) against Python's: lanes that stop at different
     iterations, pops that insert a new entry in place of the top or not, pushes."""
-    from lightcuts_mi.cutsearch import _heap_push, _heap_replace_top, _heap_sum
+    from lightcuts_mi.cutsearch import heap_push, heap_replace_top, heap_sum
 
     P, K, N = 37, 64, 120
     rng = np.random.default_rng(1)
@@ -238,20 +236,20 @@ def test_local_heap_pops_the_largest_bound_per_lane():
     V1, V2, S = mi.Float(v1.ravel()), mi.Float(v2.ravel()), mi.UInt32(steps)
     lane = dr.arange(mi.UInt32, P)
     heap = (dr.alloc_local(mi.Float, K), dr.alloc_local(mi.UInt32, K))
-    count, heap = _heap_push(heap, dr.zeros(mi.UInt32, P), (mi.Float(2.0), lane), True)
+    count, heap = heap_push(heap, dr.zeros(mi.UInt32, P), (mi.Float(2.0), lane), True)
     tops = dr.zeros(mi.Float, N * P)
 
     def body(t, count, heap):
         a = dr.gather(mi.Float, V1, t * P + lane)
         b = dr.gather(mi.Float, V2, t * P + lane)
         dr.scatter(tops, heap[0][0], t * P + lane)
-        count, heap = _heap_replace_top(heap, count, (a, lane), a > 0.3)
-        count, heap = _heap_push(heap, count, (b, lane), (b > 0.4) & (count < K - 2))
+        count, heap = heap_replace_top(heap, count, (a, lane), a > 0.3)
+        count, heap = heap_push(heap, count, (b, lane), (b > 0.4) & (count < K - 2))
         return t + 1, count, heap
 
     _, count, heap = dr.while_loop((dr.zeros(mi.UInt32, P), count, heap),
                                    lambda t, c, h: (t < S) & (c > 0), body)
-    total = np.array(_heap_sum(heap, count))
+    total = np.array(heap_sum(heap, count))
     tops, count = np.array(tops).reshape(N, P), np.array(count)
     for p in range(P):
         h = [2.0]

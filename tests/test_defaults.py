@@ -18,8 +18,9 @@ RES = (32, 24)
 
 
 #: scene -> (resolution, the bound on the bounded default's mean bias against ``path``,
-#: the stochastic estimator's spp: its sun patches make the living room noisy)
-MEAN_BIAS = {"room.xml": (RES, 0.02, 16), "cbox_area.xml": (RES, 0.02, 16),
+#: the stochastic estimator's spp: the sun patches make the living room noisy, the Room's
+#: small lamps its 16-spp means spread by 1.5% from seed to seed)
+MEAN_BIAS = {"room.xml": (RES, 0.02, 64), "cbox_area.xml": (RES, 0.02, 16),
              "lights_sphere.xml": (RES, 0.02, 16), "living-room": ((48, 27), 0.04, 128)}
 
 
@@ -31,7 +32,7 @@ def test_default_image_mean_is_paths(name, depth, tmp_path):
     image mean within 2% of ``path``'s of the same ``max_depth`` (measured at 48x36: -0.1%
     to -1.7% bounded, the indirect clamp's bias; -0.5% to +0.2% stochastic). The living
     room (lit through its windows, the light of its sun patches bounced) within its
-    indirect clamp's bias, which the README measures: 4% (the stochastic estimator is held
+    indirect clamp's bias, which docs/results.md measures: 4% (the stochastic estimator is held
     to 2% there too)."""
     res, bound, stochastic_spp = MEAN_BIAS[name]
     if name == "living-room":

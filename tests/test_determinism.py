@@ -45,18 +45,28 @@ print(json.dumps(out))
 """
 
 
-def _run(scene):
-    r = subprocess.run([sys.executable, "-c", _CHILD, VARIANT, scene], capture_output=True,
-                       text=True, cwd=ROOT, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return json.loads(r.stdout.strip().splitlines()[-1])
+def _run_twice(scene):
+    """The child's hashes from two processes run side by side (each compiles its own
+    kernels: one per core); the scene's generated meshes written first, by this process."""
+    import lightcuts_scenes
+
+    lightcuts_scenes.ensure_for(scene)
+    procs = [subprocess.Popen([sys.executable, "-c", _CHILD, VARIANT, scene], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    outs = []
+    for p in procs:
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err[-2000:]
+        outs.append(json.loads(out.strip().splitlines()[-1]))
+    return outs
 
 
 @pytest.mark.parametrize("name", ["room.xml", "lights_sphere.xml"])
 def test_same_seed_same_vpls_and_image_in_two_processes(name):
     """The Room's three emitters come in a different order from one load to the next
     (measured: 3 loads, 3 orders); each process loads the scene once per mode."""
-    a, b = _run(os.path.join(SCENES, name)), _run(os.path.join(SCENES, name))
+    a, b = _run_twice(os.path.join(SCENES, name))
     assert a["none"]["vpls"] == a["spatial"]["vpls"]   # two loads in one process
     for mode in a:
         assert a[mode]["n_vpls"] == b[mode]["n_vpls"]

@@ -1,6 +1,7 @@
-"""lightcuts_mi.farm: a frame's tasks on a Dask cluster give the image of the same tasks in
-one process, bit for bit (passes split, tiles split; worker lost mid-render), and its
-failures are one line.
+"""lightcuts_mi.farm: a frame is a function of the scene, ``spp`` and the seed alone: its
+tasks on a Dask cluster give the image of one process, bit for bit, however the frame is
+split (passes per task, tiles, the passes traced together; a worker lost mid-render), and
+its failures are one line.
 
 Tiny frames (24x16 .. 48x32, 64-256 VPLs): a local cluster of 2 workers is started once for
 the module (a few seconds); each worker pays its JIT kernels once.
@@ -17,12 +18,11 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, assert_usage_error, cli
 from lightcuts_mi.farm import Farm, FarmError, plan, worker_package
 from lightcuts_mi.imageio import read_image
 from lightcuts_mi.integrators.base import ManyLightIntegrator
 from lightcuts_mi.scene_io import load_scene
-from test_cli import assert_usage_error, cli
 
 SCENE = os.path.join(SCENES, "cbox_area.xml")
 RES = (24, 16)
@@ -66,8 +66,7 @@ def test_plan_depends_on_the_frame_only():
     tasks = plan(10, (30, 20), seed=5, passes_per_task=4, tiles=(2, 1))
     assert [t.passes for t in tasks] == [(0, 4)] * 2 + [(4, 8)] * 2 + [(8, 10)] * 2
     assert [t.tile for t in tasks[:2]] == [(0, 0, 15, 20), (15, 0, 15, 20)]
-    assert len({t.seed for t in tasks[:2]}) == 2            # a sample pattern per tile
-    assert [t.seed for t in plan(4, (30, 20), seed=5)] == [5]
+    assert {t.seed for t in tasks} == {5}     # (the samples are keyed by the frame's pixel)
     with pytest.raises(ValueError, match="tiles"):
         plan(4, (3, 2), tiles=(4, 1))
 
@@ -75,8 +74,8 @@ def test_plan_depends_on_the_frame_only():
 @pytest.mark.parametrize("mode,tiles", [("none", (1, 1)), ("spatial", (1, 1)),
                                         ("stochastic", (1, 1)), ("stochastic-leaves", (1, 1)),
                                         ("stochastic-paths", (1, 1)),
-                                        ("none", (2, 2)), ("spatial", (2, 1)),
-                                        ("stochastic", (2, 2))])
+                                        ("none", (2, 2)), ("stochastic-leaves", (2, 1)),
+                                        ("stochastic-paths", (2, 2))])
 def test_two_workers_same_bits_as_one_process(cluster, local, mode, tiles):
     kw = dict(seed=3, res=RES, integrator=integ(mode), passes_per_task=2, tiles=tiles)
     a = local.render(SCENE, 4, **kw)
@@ -88,17 +87,56 @@ def test_two_workers_same_bits_as_one_process(cluster, local, mode, tiles):
     assert np.isfinite(a.image).all() and a.image[..., :3].mean() > 0
 
 
-@pytest.mark.parametrize("mode", ["none", "stochastic"])
-def test_tasks_at_camera_pass_boundaries_sum_to_the_plain_render(local, mode, monkeypatch):
-    """Tasks that start where the whole render's camera passes start (here every 2 passes)
-    give its sums: the same image as ``integrator.render``."""
-    scene = load_scene(SCENE, res=RES, integrator=integ(mode))
+def _plain(mode, spp, seed, res=RES, path=SCENE):
+    """The one-process render: ``integrator.render`` of the loaded scene."""
+    scene = load_scene(path, res=res, integrator=integ(mode))
+    return np.array(scene.integrator().render(scene, seed=seed, spp=spp))
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_any_passes_per_task_give_the_one_process_render(local, mode, monkeypatch):
+    """Every camera sample is drawn from (seed, pass, pixel): the frame is the plain
+    render's whatever passes a task holds and however many passes a camera pass traces
+    (every mode: spatial shades each pass alone, ``none`` may shade a camera pass's
+    passes together)."""
+    plain = _plain(mode, 5, 3)
+    for ppt in (1, 2, 5):
+        farm = local.render(SCENE, 5, seed=3, res=RES, integrator=integ(mode),
+                            passes_per_task=ppt)
+        assert np.array_equal(plain, farm.image), f"{mode}, {ppt} passes per task"
+    # camera passes of 2 passes each (a large frame's grouping) instead of all 5
     monkeypatch.setattr(ManyLightIntegrator, "CAMERA_SAMPLES", 2 * RES[0] * RES[1])
-    plain = np.array(scene.integrator().render(scene, seed=3, spp=4))
-    farm = local.render(SCENE, 4, seed=3, res=RES, integrator=integ(mode), passes_per_task=2)
-    assert np.array_equal(plain, farm.image)
-    one = local.render(SCENE, 4, seed=3, res=RES, integrator=integ(mode), passes_per_task=1)
-    assert not np.array_equal(plain, one.image)   # (other camera passes: other samples)
+    assert np.array_equal(plain, _plain(mode, 5, 3)), f"{mode}: camera passes of 2"
+    assert not np.array_equal(plain, _plain(mode, 5, 4))   # (another seed: other samples)
+
+
+@pytest.mark.parametrize("mode", ["none", "stochastic-leaves", "stochastic-paths"])
+def test_any_tiles_give_the_one_process_render(local, mode):
+    """A tile's samples and random numbers are keyed by the frame's pixels: for a mode
+    whose estimate is pointwise (``none``) tiles of any grid give the plain render."""
+    plain = _plain(mode, 3, 1)
+    for tiles in ((2, 2), (3, 1), (1, 4)):
+        farm = local.render(SCENE, 3, seed=1, res=RES, integrator=integ(mode),
+                            passes_per_task=2, tiles=tiles)
+        assert np.array_equal(plain, farm.image), f"{mode}, tiles {tiles}"
+
+
+@pytest.mark.parametrize("mode", ["spatial", "stochastic"])
+def test_tiles_of_a_clustering_mode_are_refused(local, mode):
+    """``spatial`` shares work between the points of a pass: a tile would end its clusters
+    at its edges (another image), so tiles are refused, by the farm before any task and
+    by ``render_part``, naming the coherence and what splits the frame instead; a tile
+    that is the whole frame is the frame."""
+    with pytest.raises(ValueError, match="tiles: coherence 'spatial'.*passes_per_task"):
+        local.render(SCENE, 2, seed=1, res=RES, integrator=integ(mode), tiles=(2, 1))
+    scene = load_scene(SCENE, res=RES, integrator=integ(mode))
+    with pytest.raises(ValueError, match="coherence 'spatial'"):
+        scene.integrator().render_part(scene, seed=1, spp=1, tile=(0, 0, 12, 16))
+    whole = scene.integrator().render_part(scene, seed=1, spp=1, tile=(0, 0, *RES))
+    plain = scene.integrator().render_part(scene, seed=1, spp=1)
+    b = whole.border         # (a tile's sums have a border: nothing splats there here)
+    inner = np.array(whole.image).reshape(RES[1] + 2 * b, RES[0] + 2 * b, 3)[b:-b, b:-b]
+    assert np.array_equal(inner.ravel(), np.array(plain.image))
 
 
 def test_tiles_are_filtered_as_one_frame(local, tmp_path):
@@ -111,14 +149,13 @@ def test_tiles_are_filtered_as_one_frame(local, tmp_path):
     kw = dict(seed=1, res=(32, 32), integrator=integ("none"), passes_per_task=8)
     whole = local.render(str(path), 8, **kw)
     tiled = local.render(str(path), 8, tiles=(2, 2), **kw)
-    inner = (slice(4, 28), slice(4, 28))     # (away from the frame's edges)
-    ratio = tiled.weights[inner].mean() / whole.weights[inner].mean()
-    assert abs(ratio - 1) < 0.01, ratio   # (without the border: 0.97)
-    # (without the border the seam columns lose ~16% of their weight: 0.84)
+    # (without the border the seam columns lose ~16% of their weight)
     seam = tiled.weights[4:28, 15:17].mean() / tiled.weights[4:28, 6:10].mean()
     assert abs(seam - 1) < 0.06, seam
-    rel = np.abs(tiled.image[inner].mean() - whole.image[inner].mean()) / whole.image[inner].mean()
-    assert rel < 0.1, rel      # (other samples: the same estimator, its noise)
+    # the same samples splatted with the same weights: the same image (the float64 sums
+    # differ only in the order of their terms: in their last bits, below float32's)
+    assert np.allclose(tiled.weights, whole.weights, rtol=1e-12, atol=0)
+    assert np.array_equal(tiled.image, whole.image)
 
 
 def test_bad_scene_on_the_workers_is_one_line(cluster, tmp_path):
@@ -221,6 +258,8 @@ def test_cli_scheduler_and_farm_worker(tmp_path):
     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], ["--workers and --scheduler"]),
     (["--workers", "0", "--heatmaps"], ["--heatmaps", "--workers"]),
     (["--tiles", "2y2", "--workers", "0"], ["--tiles expects COLUMNSxROWS"]),
+    (["--tiles", "2x1", "--workers", "0", "--coherence", "spatial"],
+     ["tiles: coherence 'spatial'", "passes_per_task"]),
 ])
 def test_cli_farm_option_errors(tmp_path, args, mentions):
     out = tmp_path / "o.exr"

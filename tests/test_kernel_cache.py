@@ -5,31 +5,11 @@ clusters) must not reach a kernel as a literal: it changes the kernel's hash, an
 kernel is compiled again (0.01-0.3 s each) in every render."""
 import os
 
-import drjit as dr
 import mitsuba as mi
 import pytest
 
-from conftest import SCENES, VARIANT
+from conftest import SCENES, VARIANT, compiled_kernels
 from lightcuts_mi.scene_io import load_scene
-
-
-def _compiled(integ, scene, seed: int) -> list[int]:
-    """Operation counts of the JIT kernels new to this process (compiled, or loaded from
-    the disk cache) while rendering; kernels over 1 or 2 lanes are left out (Dr.Jit
-    generates other code for width-1 inputs, and a frontier that small is rare)."""
-    dr.sync_thread()
-    dr.kernel_history()   # clear
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        dr.eval(integ.render(scene, seed=seed, spp=1))
-        dr.sync_thread()
-        hist = dr.kernel_history()
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
-    return sorted(k["operation_count"] for k in hist
-                  if k.get("type") == dr.KernelType.JIT
-                  and (not k.get("cache_hit", True) or k.get("cache_disk", False))
-                  and k["size"] > 2)
 
 
 @pytest.mark.skipif(not VARIANT.startswith("llvm"), reason="checked on the LLVM backend")
@@ -39,10 +19,12 @@ def test_later_renders_compile_no_kernels(coherence):
     integ = mi.load_dict({"type": "lightcuts", "coherence": coherence, "area_vpls": 256,
                           "env_vpls": 256, "indirect_vpls": 1024})
     for seed in range(2):            # the kernels of this size, and the batches' variants
-        _compiled(integ, scene, seed)
+        compiled_kernels(integ, scene, seed)
     # new seeds: other jitter, other cluster counts, other part sizes. A rare path taken
-    # for the first time (the over-budget histogram, a new power-of-two accumulator width)
-    # may compile a few kernels (measured: up to 5 on "none", the gathers of a 4-lane
-    # frontier met for the first time); a data-dependent literal compiled dozens per render.
-    later = [_compiled(integ, scene, seed) for seed in (5, 9, 13)]
-    assert all(len(c) <= 6 for c in later), later
+    # for the first time (a new power-of-two accumulator width, the gathers of a 3-lane
+    # frontier) may compile a few small kernels (measured: none on "none" and "spatial", up
+    # to 3 on "reconstruction"); a data-dependent literal compiles one per render and
+    # batch (the LLVM backend's expanded scatter-adds held their target's size: 6 on
+    # "spatial" before arrays.scatter_add added into the target directly)
+    later = [compiled_kernels(integ, scene, seed) for seed in (5, 9, 13)]
+    assert all(len(c) <= 4 for c in later), later

@@ -5,19 +5,12 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from conftest import SCENES, cbox
+from conftest import SCENE_VPLS, SCENES, cbox
 from lightcuts_mi.cutsearch import CutSearch
 from lightcuts_mi.scene_io import load_scene
 from lightcuts_mi.shading import camera_pass
 
 RES = (32, 32)
-
-SCENE_VPLS = {  # every light kind and BSDF family of the project's scenes
-    "cbox_area.xml": dict(area_vpls=1024, indirect_vpls=2048),
-    "env_spheres.xml": dict(env_vpls=2048, indirect_vpls=0),
-    "point_spot.xml": dict(indirect_vpls=2048),
-    "glossy_delta.xml": dict(area_vpls=1024, indirect_vpls=1024),
-}
 
 
 def _same_points(path, threshold=0.02, max_cut=1000, res=RES, **vpl_params):

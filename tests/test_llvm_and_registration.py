@@ -26,7 +26,7 @@ def test_find_libllvm_returns_a_new_enough_library():
     path = _llvm.find_libllvm()
     if path is None:
         pytest.skip("no libLLVM >= 17 installed on this machine")
-    assert os.path.isfile(path) and _llvm._major_from_name(path) >= _llvm.MIN_LLVM_MAJOR
+    assert os.path.isfile(path) and _llvm.major_from_name(path) >= _llvm.MIN_LLVM_MAJOR
 
 
 def _run(code, env_extra=None):

@@ -1,24 +1,71 @@
-"""The figure notebooks run top to bottom (nbclient) at the tiny size and draw their figures.
+"""The figure notebooks run top to bottom (nbclient) at the tiny size and draw their figures;
+and ``benchmarks/lab.py``, what they (and the benchmarks) take the project's scenes,
+presets and rows files from.
 
 ``LIGHTCUTS_NB_QUICK=1`` selects the tiny sweep (courtyard at 48x36 and 32x24, 64 VPLs per
 light, 1 repeat); an empty ``LIGHTCUTS_NB_RESULTS`` makes the notebooks measure instead of
 reading a rows file, and a rows file there makes them read it.
 """
 import os
+import sys
 
 import pytest
 
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
-
-from lightcuts_mi import bench  # noqa: E402
+from lightcuts_mi import bench
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NOTEBOOKS = os.path.join(ROOT, "notebooks")
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))   # as the notebooks do
+import lab  # noqa: E402
+
+
+# ----------------------------------------------------------------------------- the lab
+
+def test_lab_presets_name_the_project_scenes(tmp_path):
+    tiny = lab.preset("tiny")
+    assert tiny.scene == os.path.join(lab.SCENES_DIR, "courtyard.xml")
+    assert tiny.light_scenes == tuple(p for p in lab.light_scene_paths().values()
+                                      if os.path.isfile(p))
+    assert tiny.vpls == {"area_vpls": 64, "env_vpls": 64, "indirect_vpls": 256}
+    assert tiny.resolutions == ((48, 36), (32, 24)) and tiny.light_vpls == 64
+    assert lab.preset("quick").resolutions == bench.PRESETS["quick"]["resolutions"]
+    with pytest.raises(ValueError, match="accepted: full, quick, tiny"):
+        lab.preset("huge")
+    room = os.path.join(lab.SCENES_DIR, "room.xml")
+    # the Room's VPLs (SCENE_VPLS) under the preset's and the overrides', through plan
+    full = lab.preset("full", scene=room)
+    assert bench.plan(full)[0].vpl == {**bench.DEFAULT_VPLS, **lab.SCENE_VPLS["room"]}
+    quick = lab.preset("quick", scene=room, vpls={"indirect_vpls": 10})
+    assert quick.vpls == {**lab.SCENE_VPLS["room"], "indirect_vpls": 10}
+    assert lab.preset("tiny", scenes_dir=str(tmp_path)).light_scenes == ()
+
+
+def test_lab_rows_for_notebook_reads_rows_files(tmp_path):
+    """The newest rows file with the sweep's rows; images looked for in <stem>_images/."""
+    results = tmp_path / "results"
+    (results / "old_images").mkdir(parents=True)
+    (results / "old_images" / "a.exr").write_bytes(b"")
+    row = {"sweep": "lights", "light": "disk", "mode": "none", "image": "/elsewhere/a.exr",
+           "err_image": "/elsewhere/b.exr", "cut_image": "", "ref_image": ""}
+    bench.write_rows(str(results / "old.json"), [row])
+    bench.write_rows(str(results / "other.csv"), [dict(row, sweep="resolution")])
+    rows, source = lab.rows_for_notebook("lights", str(results))
+    assert source == f"1 rows read from {results / 'old.json'}"
+    assert rows[0]["image"] == str(results / "old_images" / "a.exr")   # found beside it
+    assert rows[0]["err_image"] == ""                                   # not found: blank
+    # no rows file and no light scenes: no rows, nothing rendered
+    rows, source = lab.rows_for_notebook("lights", str(tmp_path / "none"), "tiny",
+                                         scenes_dir=str(tmp_path))
+    assert rows == [] and "no light scenes" in source
+
+
+# ----------------------------------------------------------------------------- notebooks
 
 
 def execute(name, tmp_path, monkeypatch, results):
     """Run notebook ``name`` in a kernel that inherits the LIGHTCUTS_NB_* settings."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
     monkeypatch.setenv("LIGHTCUTS_NB_QUICK", "1")
     monkeypatch.setenv("LIGHTCUTS_NB_RESULTS", str(results))
     monkeypatch.setenv("LIGHTCUTS_NB_OUT", str(tmp_path / "out"))
@@ -51,13 +98,13 @@ def test_fig4_light_complexity_runs_the_sweep(tmp_path, monkeypatch):
     (tmp_path / "empty").mkdir()
     pngs, tables, text = execute("fig4_light_complexity.ipynb", tmp_path, monkeypatch,
                                  tmp_path / "empty")
-    missing = [p for p in bench.light_scene_paths().values() if not os.path.isfile(p)]
+    missing = [p for p in lab.light_scene_paths().values() if not os.path.isfile(p)]
     if missing:
         assert "no light-complexity rows" in text
         pytest.skip("light-complexity scenes not generated yet: " + ", ".join(missing))
     assert "measured now" in text
     assert pngs >= 2 and tables == 1
-    assert "disk" in text and "sphere" in text
+    assert "light shapes: disk, cylinder, sphere" in text   # the stems less "lights_"
 
 
 def test_fig3_reads_a_rows_file(tmp_path, monkeypatch):

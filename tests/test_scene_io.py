@@ -118,12 +118,12 @@ def test_unknown_plugin_and_bad_parameter(tmp_path):
 @pytest.mark.skipif(not SHARED_CBOX.exists(), reason="shared scenes not present")
 def test_relative_paths_resolve_from_another_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    before = [str(p) for p in scene_io._file_resolver()]
+    before = [str(p) for p in scene_io.file_resolver()]
     s = load_scene(str(SHARED_CBOX), res=(16, 12), spp=2)   # film+sampler live in an include
     assert _film_size(s) == (16, 12)
     assert s.sensors()[0].sampler().sample_count() == 2
     assert len(s.shapes()) >= 1 and len(s.emitters()) == 1
-    assert [str(p) for p in scene_io._file_resolver()] == before   # resolver restored
+    assert [str(p) for p in scene_io.file_resolver()] == before   # resolver restored
     files = scene_io.scene_files(str(SHARED_CBOX))
     assert any(f.endswith("base.xml") for f in files) and len(files) == 4
 
@@ -184,7 +184,7 @@ def test_failed_write_keeps_existing_file(tmp_path, monkeypatch):
         with open(tmp, "wb") as f:
             f.write(b"garbage")
         raise RuntimeError("disk full")
-    monkeypatch.setattr(imageio, "_encode_exr", broken)
+    monkeypatch.setattr(imageio, "encode_exr", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         imageio.write_exr(p, np.zeros((4, 5, 3), np.float32))
     assert open(p, "rb").read() == before

@@ -141,11 +141,11 @@ def test_tiny_delta_depth_batches(mode, n_points):
 def test_common_cut_expansion_per_member(local):
     """Every member gets its cluster's entries, in order, members without entries too."""
     from lightcuts_mi.arrays import u32
-    from lightcuts_mi.coherence import SpatialCoherence
+    from lightcuts_mi.coherence.spatial import expand_csr
 
     off, vals = np.array([0, 2, 2, 5]), np.array([10, 11, 20, 21, 22])
     local = np.array(local)
-    rank, value, first = SpatialCoherence._expand(off, u32(vals), local)
+    rank, value, first = expand_csr(off, u32(vals), local)
     want = [(k, v) for k, c in enumerate(local) for v in vals[off[c]:off[c + 1]]]
     assert list(zip(np.array(rank).tolist(), np.array(value).tolist())) == want
     assert first.tolist() == (np.cumsum(off[local + 1] - off[local]) - (off[local + 1] - off[local])).tolist()
@@ -220,7 +220,8 @@ def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     points follow their pixel footprints, so spatial's shadow rays stay near none's on the
     same engine (measured at 96x54: 1.049x on the wavefront, where the grid over the
     scene's box gave 1.098x; 1.091x on the loop, whose cuts for none are 5% leaner: the
-    members keep their representative's finer cut, README "Spatial on the loop engine")."""
+    members keep their representative's finer cut, docs/results.md, "Spatial on the loop
+    engine")."""
     path = os.path.join(SCENES, "sky_dome.xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(96, 54))
@@ -262,18 +263,11 @@ def test_members_in_parts_give_the_same_image(monkeypatch):
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
     params = dict(VPLS, env_vpls=0)
     whole, i_whole = _render(scene, "spatial", **params)
-    parts = []
-    real = SpatialCoherence._member_parts
-
-    def spy(self, clusters):
-        out = real(self, clusters)
-        parts.append(len(out))
-        return out
-
     monkeypatch.setattr(SpatialCoherence, "MEMBER_START_ENTRIES", 5000)
-    monkeypatch.setattr(SpatialCoherence, "_member_parts", spy)
     split, i_split = _render(scene, "spatial", **params)
-    assert max(parts) > 3
+    # (one members' search per batch of members without the cap: more than 3 per batch)
+    searches = i_whole.stats["spatial"]["member_searches"]
+    assert searches >= 1 and i_split.stats["spatial"]["member_searches"] > 3 * searches
     for k in ("shadow_rays", "nodes_evaluated"):
         assert i_split.stats[k] == i_whole.stats[k], k
     np.testing.assert_allclose(split, whole, rtol=1e-5, atol=1e-6)

@@ -75,16 +75,17 @@ def test_clustered_points_get_the_common_cut_entries():
     integ.begin_render(24, 24, 1)
     integ.begin_shading(scene, vpls, cam)
     sc = integ.strategy
-    assert isinstance(sc, SpatialCoherence) and sc.estimator is not None
+    assert isinstance(sc, SpatialCoherence) and sc.light_sampler is not None
     pts = sc.order(cam.points[0])
-    cl = sc._cluster[:pts.count]
-    start, _ = sc._start(cl, pts, coarsen=False)
+    cuts = sc.common_cut_of
+    assert cuts.size == pts.count and np.all(cuts >= 0)   # (every point shares a cut)
+    start, _ = sc.start_cuts(cuts, pts, coarsen=False)
     for kind, (rank, node) in start.items():
         rank, node = np.array(rank), np.array(node)
-        off, nodes = sc._cuts[kind]
+        off, nodes = sc.common_cuts[kind]
         nodes = np.array(nodes)
         for k in range(0, pts.count, 37):         # a sample of the points
-            c = sc._local[cl[k]]
+            c = cuts[k]
             assert np.array_equal(node[rank == k], nodes[off[c]:off[c + 1]])
 
 
@@ -180,15 +181,14 @@ def test_unknown_estimator_lists_the_accepted_values():
 
 def _per_pass(d: dict):
     """A lightcuts integrator that shades every pass alone, as if its lights depended on
-    the pass."""
-    integ = mi.load_dict(d)
-    prepare = integ._prepare_lights
+    the pass: its lights are never :attr:`pass_independent`."""
+    from lightcuts_mi.integrators.lightcuts import LightcutsIntegrator
 
-    def per_pass(scene, vpls):
-        prepare(scene, vpls)
-        integ.pass_independent = False
-    integ._prepare_lights = per_pass
-    return integ
+    class PerPass(LightcutsIntegrator):
+        pass_independent = property(lambda self: False, lambda self, value: None)
+
+    mi.register_integrator("lightcuts_per_pass", lambda props: PerPass(props))
+    return mi.load_dict({**d, "type": "lightcuts_per_pass"})
 
 
 @pytest.mark.parametrize("coherence", ["none", "spatial"])

@@ -12,8 +12,11 @@ Subcommands::
     lightcuts-mi render SCENE.xml -o OUT.exr --spp N --workers K | --scheduler ADDRESS
                         [--passes-per-task 8] [--tiles 1x1]     (lightcuts_mi.farm)
     lightcuts-mi farm-worker ADDRESS [--nworkers N]   (Dask workers for --scheduler)
-    lightcuts-mi bench [--sweep resolution|lights|both] [--scene S] [--res WxH ...]
-                       [--modes ...] [--repeats N] [--ref-spp N] [--quick] [-o ROWS.csv|.json]
+    lightcuts-mi bench [--sweep resolution|lights|both|equal-time] [--scene SCENE.xml]
+                       [--light-scenes A.xml B.xml ...] [--res WxH ...] [--modes ...]
+                       [--repeats N] [--ref-spp N] [--quick] [-o ROWS.csv|.json]
+                       (--scene for resolution, both, equal-time; --light-scenes for
+                       lights, both)
 
 ``-D name=value`` sets a scene ``<default>`` parameter when the scene (or a fragment it
 includes) declares ``name``, else an integrator parameter; integrator parameters are merged
@@ -38,10 +41,11 @@ import os
 import sys
 
 from .bench import cmd_bench
-from .common import (EXIT_INTERNAL, PROG, CLIError, fail, build_parser, error_line,  # noqa: F401
+from .common import (EXIT_INTERNAL, PROG, CLIError, fail, error_line,  # noqa: F401
                      format_stats, integrator_parameters)
 from .compare import cmd_compare
 from .farm import cmd_farm_worker
+from .parser import build_parser
 from .reference import cmd_reference
 from .render import cmd_render
 

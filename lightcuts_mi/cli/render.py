@@ -4,10 +4,10 @@ from __future__ import annotations
 import os
 import sys
 
-from .common import (check_output, CLIError, default_output, format_stats, INTEGRATORS,
+from .. import INTEGRATORS
+from .common import (check_output, CLIError, default_output, format_stats,
                      make_folder, _preview_path, _make_integrator, PROG, progress_bar, _scene_file,
                      _setup_variant, _split_defines, write_json)
-
 
 
 def cmd_render(args) -> int:

@@ -43,6 +43,11 @@ class CoherenceMode:
     #: one loop per point (``cut_engine``); a search with a policy (the common cuts'
     #: adjustments) runs on the wavefront anyway
     loop_engine: bool = False
+    #: a point's estimate depends on that point alone, never on the points shaded with it:
+    #: the passes of a camera pass may be shaded together (pass-independent lights), and a
+    #: frame split into tiles is the same image; the other modes share work between the
+    #: points of a pass, so each pass is shaded alone and tile edges bound their clusters
+    pointwise: bool = False
 
     @property
     def estimators(self) -> tuple:
@@ -61,7 +66,8 @@ class CoherenceMode:
 REGISTRY: dict[str, CoherenceMode] = {m.name: m for m in (
     CoherenceMode("none", "original lightcuts, every cut searched from the tree roots",
                   {"bounded": "base:CoherenceStrategy.for_pass",
-                   "stochastic": "base:CoherenceStrategy.for_pass"}, loop_engine=True),
+                   "stochastic": "base:CoherenceStrategy.for_pass"}, loop_engine=True,
+                  pointwise=True),
     CoherenceMode("spatial", "grid-clustered common cuts (:mod:`lightcuts_mi.coherence.spatial`)",
                   {"bounded": "spatial:SpatialCoherence.for_pass",
                    "stochastic": "spatial:SpatialCoherence.for_pass"},

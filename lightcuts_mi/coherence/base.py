@@ -12,10 +12,11 @@ the protocol checks the contract and raises on a violation.
 Every search a strategy runs goes through :meth:`CoherenceStrategy.cuts` or
 :meth:`CoherenceStrategy.run`, which add the search's counters (they travel with its
 :class:`~lightcuts_mi.cutsearch.CutResult`) into :attr:`CoherenceStrategy.counters`; a
-strategy's own statistics are in :attr:`CoherenceStrategy.stats`. The estimator is a
-policy too: ``None`` is the bounded lightcut estimate (the representatives'), a
-:class:`~lightcuts_mi.stochastic.StochasticEstimator` draws a light below each node of a
-cut.
+strategy's own statistics are in :attr:`CoherenceStrategy.stats`. The estimate is a
+policy too, the strategy's :attr:`~CoherenceStrategy.light_sampler`: ``None`` is the
+bounded lightcut estimate (the representatives'), a
+:class:`~lightcuts_mi.stochastic.LightSampler` (``estimator="stochastic"``) draws a light
+below each node of a cut.
 """
 from __future__ import annotations
 
@@ -34,32 +35,32 @@ class PassContext:
 
     search: CutSearch
     scene: "mi.Scene"
-    estimator: object             #: None: bounded; else a StochasticEstimator
-    key: tuple                    #: the estimator's random key
+    light_sampler: object         #: None: bounded; else a LightSampler
+    key: tuple                    #: the light sampler's random key
     batch_points: int             #: shading points per batch of searches
     width: int                    #: the image (crop window) the pass covers
     height: int
     covered: int                  #: pixels that hold a shading point
-    spatial: object = None        #: SpatialOptions
-    image: object = None          #: ImageCoherenceOptions
+    spatial_options: object = None   #: SpatialOptions
+    image_options: object = None     #: ImageCoherenceOptions
 
 
 class CoherenceStrategy:
     """``coherence="none"``: every point searches its cut from the tree roots (original
     lightcuts); the base of the other strategies (see the module docstring)."""
 
-    def __init__(self, search: CutSearch, estimator=None, key: tuple = (0, 0)):
+    def __init__(self, search: CutSearch, light_sampler=None, key: tuple = (0, 0)):
         self.search = search
-        self.estimator = estimator   #: None: bounded; else a StochasticEstimator
-        self.key = key               #: the estimator's random key (StochasticEstimator.estimate)
-        self.counters = new_counters()   #: of every search this strategy ran
-        self.stats = {}                  #: the strategy's own statistics
-        self._pending = 0                #: points of the last order() not yet shaded
+        self.light_sampler = light_sampler   #: None: bounded; else a LightSampler
+        self.key = key                       #: its random key (LightSampler.estimate)
+        self.counters = new_counters()       #: of every search this strategy ran
+        self.stats = {}                      #: the strategy's own statistics
+        self._pending = 0                    #: points of the last order() not yet shaded
 
     @classmethod
     def for_pass(cls, ctx: PassContext) -> "CoherenceStrategy":
         """The strategy of a camera pass."""
-        return cls(ctx.search, ctx.estimator, ctx.key)
+        return cls(ctx.search, ctx.light_sampler, ctx.key)
 
     # ------------------------------------------------------------- protocol
     def order(self, pts: ShadingPoints) -> ShadingPoints:
@@ -92,8 +93,8 @@ class CoherenceStrategy:
 
     def cuts(self, pts: ShadingPoints, start: dict | None = None) -> CutResult:
         """The points' cuts searched from ``start`` (default the roots), estimated by the
-        strategy's estimator."""
-        if self.estimator is None:
+        strategy's light sampler (none: the search's own estimate)."""
+        if self.light_sampler is None:
             return self.run(pts, start=start)
         res = self.run(pts, start=start, keep_cuts=True)
         return self.estimate(pts, {k: (e.point, e.node) for k, e in res.cuts.items()}, res)
@@ -101,7 +102,7 @@ class CoherenceStrategy:
     def estimate(self, pts: ShadingPoints, cuts: dict, res: CutResult | None = None) -> CutResult:
         """The stochastic estimate of the points from their cuts (kind -> (point, node));
         ``res``: the search that found them (its bound and nodes)."""
-        radiance, rays, size = self.estimator.estimate(pts, cuts, self.key)
+        radiance, rays, size = self.light_sampler.estimate(pts, cuts, self.key)
         self.counters["shadow_rays"] += int(dr.sum(rays)[0]) if pts.count else 0
         z = lambda T: dr.zeros(T, pts.count)  # noqa: E731
         return CutResult(radiance, res.bound if res else z(mi.Float), size, rays,

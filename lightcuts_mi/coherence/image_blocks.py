@@ -52,7 +52,8 @@ class ImageCoherence(CoherenceStrategy):
 
     @classmethod
     def for_pass(cls, ctx: PassContext) -> "ImageCoherence":
-        return cls(ctx.search, ctx.scene, ctx.image, ctx.width, ctx.height, ctx.batch_points)
+        return cls(ctx.search, ctx.scene, ctx.image_options, ctx.width, ctx.height,
+                   ctx.batch_points)
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
                  height: int, batch_points: int):
@@ -65,7 +66,12 @@ class ImageCoherence(CoherenceStrategy):
         self._role = np.zeros(0, np.int64)
         self._cursor = 0
         # corner store (global corner ids)
-        self._pix2corner = np.full(self.W * self.H, -1, np.int64)
+        #: per pixel, its corner sample's id (the corners' own lightcuts, :meth:`corner_cuts`);
+        #: -1 for a pixel that is no block corner (or has no shading point)
+        self.pixel_corner = np.full(self.W * self.H, -1, np.int64)
+        #: the leaf blocks of the image's quadtree (:class:`Leaves`), made by the first
+        #: :meth:`order` (None before)
+        self.leaves: Leaves | None = None
         self._c_pixel = []   # per chunk: pixel ids
         self._c_res = []     # per chunk: (radiance (n,3), cut_size, rays, nodes)
         self._c_cut = {k: [] for k in search.trees}   # per chunk: (corner, node, gvi, vis)
@@ -80,7 +86,7 @@ class ImageCoherence(CoherenceStrategy):
         """Full cuts (kept) for the given pixels that have a primary point and no cut yet."""
         s = self.search
         pixels = np.unique(pixels)
-        pixels = pixels[(self._pix2corner[pixels] < 0) & (pix2pt[pixels] >= 0)]
+        pixels = pixels[(self.pixel_corner[pixels] < 0) & (pix2pt[pixels] >= 0)]
         if pixels.size == 0:
             return
         for a in range(0, pixels.size, self.batch_points):
@@ -90,7 +96,7 @@ class ImageCoherence(CoherenceStrategy):
             self.stats["corner_nodes"] += res.counters["nodes_evaluated"]
             self.stats["corner_rays"] += res.counters["shadow_rays"]
             base = self.n_corners
-            self._pix2corner[px] = base + np.arange(px.size)
+            self.pixel_corner[px] = base + np.arange(px.size)
             self.n_corners += px.size
             self._c_pixel.append(px)
             self._c_res.append((host3(res.radiance), np.asarray(res.cut_size, np.int64),
@@ -110,7 +116,10 @@ class ImageCoherence(CoherenceStrategy):
     def _corner_radiance(self) -> np.ndarray:
         return np.concatenate([r[0] for r in self._c_res]) if self._c_res else np.zeros((0, 3))
 
-    def _corner_cuts(self, kind):
+    def corner_cuts(self, kind: str) -> tuple:
+        """The corner samples' cuts in the tree of ``kind``, one entry per cut node (host
+        arrays): its corner's id (:attr:`pixel_corner`), the node, the node's estimate
+        ``M G V I`` at the corner (n, 3), its visibility and its ``G`` (0 where occluded)."""
         parts = self._c_cut[kind]
         if not parts:
             z = np.zeros(0, np.int64)
@@ -184,13 +193,13 @@ class ImageCoherence(CoherenceStrategy):
         leaves = self._build_blocks(ctx)
         self._finish_corners(pts, pix2pt, leaves, ctx)
         leaf = leaves.pixel_leaf[pix]
-        corner = self._pix2corner[pix]
+        corner = self.pixel_corner[pix]
         role = np.full(pts.count, _ROLE_FALLBACK)
         usable = self._usable(leaves)[leaf]
         role[primary & usable] = _ROLE_INTERIOR
         role[primary & (corner >= 0)] = _ROLE_CORNER
         o = np.lexsort((pix, np.where(primary, leaf, leaf.max() + 1)))
-        self._leaves = leaves
+        self.leaves = leaves
         self._append_roles(role[o], (leaf[o], corner[o], pix[o]))
         self._prepare(leaves)
         dr.sync_thread()

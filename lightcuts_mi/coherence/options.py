@@ -14,7 +14,7 @@ class SpatialOptions:
     grid_k: int = 0               #: 0: derived from the covered pixels
     grid_density: float = 8.0     #: pixels per cell edge in the default k
     normal_cone_deg: float = 30.0
-    adjust_visibility: bool = False  #: slower on every scene tried (README: the adjustments)
+    adjust_visibility: bool = False  #: slower on every scene tried (docs/results.md)
     adjust_geometry: bool = False
     common_cut_relax: float = 1.0  #: threshold multiplier of the common-cut search
     coarsen: bool = True           #: members merge start-cut siblings their bounds allow

@@ -172,7 +172,7 @@ class ReconstructionCoherence(ImageCoherence):
         px = np.concatenate(self._c_pixel) if self._c_pixel else np.zeros(0, np.int64)
         self._corner_pts = self._pts0.take(u32(self._pix2pt[px])) if px.size else None
         for kind, tree in self.search.trees.items():
-            rec = _build_records(tree.host, *self._corner_cuts(kind), self.n_corners)
+            rec = _build_records(tree.host, *self.corner_cuts(kind), self.n_corners)
             # the corners' own material terms toward each record's representative, once per
             # record (not once per traversal entry and corner)
             if self._corner_pts is not None and dr.width(rec.node):
@@ -185,10 +185,10 @@ class ReconstructionCoherence(ImageCoherence):
                 rec.m_pos = dr.zeros(mi.Bool, dr.width(rec.node))
             dr.eval(rec.g_at, rec.m_pos)
             self._records[kind] = rec
-        self._block_cid = self._pix2corner[leaves.corners]
+        self._block_cid = self.pixel_corner[leaves.corners]
 
     def _shade_interior(self, pts, leaf, pix):
-        lv = self._leaves
+        lv = self.leaves
         x, y = pix % self.W, pix // self.W
         u = (x - lv.x0[leaf]) / np.maximum(lv.x1[leaf] - lv.x0[leaf], 1)
         v = (y - lv.y0[leaf]) / np.maximum(lv.y1[leaf] - lv.y0[leaf], 1)

@@ -29,11 +29,14 @@ class CutSharingCoherence(ImageCoherence):
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
                  height: int, batch_points: int):
         super().__init__(search, scene, opts, width, height, batch_points)
+        #: kind -> the shared cut of every leaf block (:attr:`leaves`) as CSR arrays on the
+        #: host: (offsets per block, nodes); made by the first :meth:`order`
+        self.shared_cuts: dict = {}
         self.stats.update({"shared_cut_nodes": 0, "nodes_saved": 0, "roots_points": 0})
 
     def _block_test(self, level, corners, ctx):
         self._compute_corners(ctx["pts"], ctx["pix2pt"], corners.ravel())
-        cid = self._pix2corner[corners]
+        cid = self.pixel_corner[corners]
         valid = np.all(cid >= 0, axis=1)
         L = self._corner_radiance().mean(1)
         if L.size == 0:   # no corner of these blocks is a shading point
@@ -55,7 +58,7 @@ class CutSharingCoherence(ImageCoherence):
     def _prepare(self, leaves: Leaves) -> None:
         """The shared cut of every leaf block, as CSR arrays per kind."""
         B = leaves.ok.size
-        cid = self._pix2corner[leaves.corners]            # (B, 4)
+        cid = self.pixel_corner[leaves.corners]           # (B, 4)
         # unique valid corners per block
         srt = np.sort(cid, axis=1)
         dup = np.zeros_like(srt, bool)
@@ -64,10 +67,10 @@ class CutSharingCoherence(ImageCoherence):
         nc = valid.sum(1)
         bb, cc = np.nonzero(valid)
         corners_of = srt[bb, cc]
-        self._shared = {}
+        self.shared_cuts = {}
         for kind, tree in self.search.trees.items():
             host = tree.host
-            cp, nd, _, _, _ = self._corner_cuts(kind)
+            cp, nd, _, _, _ = self.corner_cuts(kind)
             keys, _, M = upper_trees(host, cp, nd)
             kc = keys // M
             o = np.argsort(kc, kind="stable")
@@ -86,13 +89,13 @@ class CutSharingCoherence(ImageCoherence):
             has_child = (left >= 0) & block_member(b_i * M + np.maximum(left, 0), inter)
             b_cut, n_cut = b_i[~has_child], n_i[~has_child]
             csr_cnt = np.bincount(b_cut, minlength=B)
-            self._shared[kind] = (np.concatenate([[0], np.cumsum(csr_cnt)]), n_cut)
+            self.shared_cuts[kind] = (np.concatenate([[0], np.cumsum(csr_cnt)]), n_cut)
 
     def _shade_interior(self, pts, leaf, pix):
         s, st = self.search, self.stats
         start = {}
         for kind, tree in s.trees.items():
-            off, nodes = self._shared[kind]
+            off, nodes = self.shared_cuts[kind]
             c = off[leaf + 1] - off[leaf]
             none = c == 0
             c = np.where(none, 1, c)

@@ -48,7 +48,9 @@
 
     Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
     points; nodes and rays of the representatives' searches (``rep_*``), the singletons'
-    (``singleton_*``) and the members' (``member_*``); ``nodes_saved`` (nodes a search from
+    (``singleton_*``) and the members' (``member_*``; ``member_searches``: their searches,
+    one per batch, or more where a batch's common cuts are split into parts of
+    ``MEMBER_START_ENTRIES``); ``nodes_saved`` (nodes a search from
     the roots would have evaluated above the common cuts); over-cut events and nodes.
 
     ``over cut`` events: points whose start cut contains a node that their own search from
@@ -63,8 +65,8 @@
     entry, eight corner distances per bound), and coarser common cuts mean more refinement
     below them; with either on, a representative's search no longer gives its own final
     result, so representatives are searched twice. They lower the over-cut nodes, as the
-    sketch says, but not the time (``benchmarks/bench_adjustments.py``; the README's
-    results hold the figures): both are therefore off by default, and without them the
+    sketch says, but not the time (``benchmarks/bench_adjustments.py``; docs/results.md
+    holds the figures): both are therefore off by default, and without them the
     accuracy against the brute-force sum is that of ``none``.
 """
 from __future__ import annotations
@@ -287,6 +289,30 @@ def block_clusters(pts: ShadingPoints, width: int, block: int) -> Clusters:
     return Clusters(cluster, rep, size, rep.copy(), key[rep])
 
 
+def expand_csr(off: np.ndarray, values, local: np.ndarray, *more):
+    """The rows ``local`` of a CSR array (offsets ``off`` on the host, ``values`` on the
+    device: a batch of members has millions of entries), on the device: per row k
+    (``local[k]``, e.g. a member's common cut), the entries ``values[off[c]:off[c+1]]``
+    of c = ``local[k]``, in order. Returns the rank k and the value of each entry, and
+    each row's first entry (host); then the entries of each array in ``more`` (CSR arrays
+    with the same offsets). Rows without entries are kept (their first is the next's)."""
+    c = off[local + 1] - off[local]
+    n = int(c.sum())
+    first = np.cumsum(c) - c
+    # rank k of entry e: the rows after the first whose first entry is <= e (a running
+    # count; rows without entries share their first with the next one); the value at
+    # off[local[k]] + e - first entry of the row
+    mark = dr.zeros(mi.UInt32, n)
+    later = first[1:]
+    scatter_add(mark, 1, u32(later[later < n]))
+    rank = dr.cumsum(mark)
+    e = dr.arange(mi.UInt32, n)
+    at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
+    out = (rank, dr.gather(mi.UInt32, values, at), *(dr.gather(mi.UInt32, v, at) for v in more))
+    dr.eval(out)
+    return (*out[:2], first, *out[2:])
+
+
 def _select_points(point, node, sample: np.ndarray, n_points: int):
     """The (point, node) entries whose point is in ``sample``."""
     keep = np.zeros(n_points, bool)
@@ -334,6 +360,12 @@ class SpatialCoherence(CoherenceStrategy):
     one search (in batches of at most ``batch_points``); :meth:`shade` then runs the
     members' searches for consecutive batches of the sorted points and copies the results
     found in :meth:`order` for the others.
+
+    After an :meth:`order`, :attr:`common_cuts` holds the common cuts of its clusters
+    (kind -> CSR arrays: the offsets per common cut on the host, the nodes on the device,
+    each cut in depth-first order), :attr:`common_cut_of` each ordered point's common cut
+    (-1 for a singleton, searched from the roots), and :meth:`start_cuts` makes the
+    members' start entries from them.
     """
 
     OVER_CUT_STRIDE = 16
@@ -344,10 +376,10 @@ class SpatialCoherence(CoherenceStrategy):
     MEMBER_START_ENTRIES = 1 << 24
 
     def __init__(self, search: CutSearch, scene: "mi.Scene", opts: SpatialOptions,
-                 n_covered: int, batch_points: int, estimator=None,
+                 n_covered: int, batch_points: int, light_sampler=None,
                  image_blocks: tuple[int, int] | None = None, key: tuple = (0, 0),
                  width: int | None = None):
-        super().__init__(search, estimator, key)
+        super().__init__(search, light_sampler, key)
         #: (image width, block edge): cluster by image block instead of by grid cell (the
         #: stochastic estimator's image-space baseline, coherence "sharing")
         self.image_blocks = image_blocks
@@ -358,11 +390,18 @@ class SpatialCoherence(CoherenceStrategy):
         self.batch_points = batch_points
         self.k = opts.grid_k or Grid.default_k(n_covered, opts.grid_density)
         self.grid = None   # over the shading points of each camera pass (:meth:`_order`)
+        #: kind -> the common cuts of the last :meth:`order`'s clusters, CSR: (offsets per
+        #: common cut (host), nodes (device))
+        self.common_cuts: dict = {}
+        #: per point of the last :meth:`order` (in its order), its common cut's index in
+        #: :attr:`common_cuts`; -1: none (a singleton)
+        self.common_cut_of = np.zeros(0, np.int64)
         #: the image width: cells sized by the points' pixel footprints (``grid_k`` not given)
         self.width = None if opts.grid_k else width
         self.stats = {"grid_k": self.k, "grid_dims": [],
                       "clusters": 0, "singletons": 0, "clustered_points": 0,
                       "rep_nodes": 0, "rep_rays": 0, "member_nodes": 0, "member_rays": 0,
+                      "member_searches": 0,
                       "singleton_nodes": 0, "singleton_rays": 0,
                       "nodes_saved": 0, "over_cut_events": 0, "over_cut_nodes": 0,
                       "over_cut_sampled_points": 0, "coarsened_nodes": 0,
@@ -370,15 +409,16 @@ class SpatialCoherence(CoherenceStrategy):
 
     @classmethod
     def for_pass(cls, ctx: PassContext) -> "SpatialCoherence":
-        return cls(ctx.search, ctx.scene, ctx.spatial, ctx.covered, ctx.batch_points,
-                   ctx.estimator, key=ctx.key, width=ctx.width)
+        return cls(ctx.search, ctx.scene, ctx.spatial_options, ctx.covered, ctx.batch_points,
+                   ctx.light_sampler, key=ctx.key, width=ctx.width)
 
     @classmethod
     def for_blocks(cls, ctx: PassContext) -> "SpatialCoherence":
         """Clusters of image blocks of ``block_size`` pixels that share their centre
         point's cut (``sharing`` with the stochastic estimator)."""
-        return cls(ctx.search, ctx.scene, ctx.spatial, 0, ctx.batch_points, ctx.estimator,
-                   image_blocks=(ctx.width, ctx.image.block_size), key=ctx.key)
+        return cls(ctx.search, ctx.scene, ctx.spatial_options, 0, ctx.batch_points,
+                   ctx.light_sampler, image_blocks=(ctx.width, ctx.image_options.block_size),
+                   key=ctx.key)
 
     @property
     def exact_common_cuts(self) -> bool:
@@ -408,19 +448,19 @@ class SpatialCoherence(CoherenceStrategy):
             cl = block_clusters(pts, *self.image_blocks)
         o = np.argsort(cl.cluster, kind="stable")
         sorted_pts = pts.take(u32(o))
-        self._cluster = cl.cluster[o]            # cluster per sorted point
         self._cursor = 0
         pos = np.empty(o.size, np.int64)
         pos[o] = np.arange(o.size)               # sorted position of each point
-        share = self.estimator is not None      # (a one-point cluster shares with itself)
+        share = self.light_sampler is not None  # (a one-point cluster shares with itself)
         multi = np.flatnonzero(cl.size >= (1 if share else 2))
         singles = cl.rep[cl.size < (1 if share else 2)]   # the points of one-point clusters
         st["clusters"] += int(multi.size)
         st["singletons"] += int(singles.size)
         st["clustered_points"] += int(cl.size[multi].sum())
-        self._local = np.full(cl.size.size, -1, np.int64)
-        self._local[multi] = np.arange(multi.size)
-        self._cuts = {}                          # kind -> common cuts as CSR arrays
+        local = np.full(cl.size.size, -1, np.int64)   # cluster -> its common cut
+        local[multi] = np.arange(multi.size)
+        self.common_cut_of = local[cl.cluster[o]]
+        self.common_cuts = {}
         self._pairs = {}                         # kind -> their sibling pairs, CSR
         # results of the points searched here (singletons; representatives if exact)
         n = pts.count
@@ -475,7 +515,8 @@ class SpatialCoherence(CoherenceStrategy):
             self._done[pos[roots if exact else singles]] = True
         for k, (rp, nd) in parts.items():
             if rp:
-                self._cuts[k], self._pairs[k] = self._csr(k, concat(rp), concat(nd), multi.size)
+                self.common_cuts[k], self._pairs[k] = self._csr(k, concat(rp), concat(nd),
+                                                                multi.size)
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
@@ -535,40 +576,21 @@ class SpatialCoherence(CoherenceStrategy):
         st["singleton_nodes"] += int(nodes[n_reps:n].sum())
         st["singleton_rays"] += int(rays[n_reps:n].sum())
 
-    @staticmethod
-    def _expand(off: np.ndarray, values, local: np.ndarray, *more):
-        """Per member k (of cluster ``local[k]``), the entries ``values[off[c]:off[c+1]]``
-        of its cluster c, on the device (a batch has millions of entries): the member
-        rank and the value of each entry, and each member's first entry (host); then
-        the entries of each array in ``more`` (CSR arrays with the same offsets)."""
-        c = off[local + 1] - off[local]
-        n = int(c.sum())
-        first = np.cumsum(c) - c
-        # rank k of entry e: the members after the first whose first entry is <= e (a
-        # running count; members without entries share their first with the next one);
-        # the value at off[cluster] + e - first entry of the member
-        mark = dr.zeros(mi.UInt32, n)
-        later = first[1:]
-        scatter_add(mark, 1, u32(later[later < n]))
-        rank = dr.cumsum(mark)
-        e = dr.arange(mi.UInt32, n)
-        at = dr.gather(mi.UInt32, u32(off[local]), rank) + e - dr.gather(mi.UInt32, u32(first), rank)
-        out = (rank, dr.gather(mi.UInt32, values, at), *(dr.gather(mi.UInt32, v, at) for v in more))
-        dr.eval(out)
-        return (*out[:2], first, *out[2:])
-
-    def _start(self, clusters: np.ndarray, mpts: ShadingPoints, coarsen: bool = True):
-        """Start entries of a batch of members: the common cut of each one's cluster,
-        coarsened where the member's own bounds allow (:meth:`_coarsen`). Returns them
-        (kind -> (point, node)) and the members' point data if the coarsening made it."""
+    def start_cuts(self, cuts: np.ndarray, mpts: ShadingPoints, coarsen: bool = True):
+        """Start entries of a batch of members ``mpts``: the common cut of each one
+        (``cuts``: their indices into :attr:`common_cuts`, their :attr:`common_cut_of`),
+        coarsened where the member's own bounds allow (:meth:`_coarsen`; not with
+        ``coarsen=False`` or ``coarsen_start_cuts=false``). Returns them (kind -> (point,
+        node): the member's rank in ``mpts`` and the node of each entry) and the members'
+        point data if the coarsening made it."""
         s = self.search
-        local = self._local[clusters]
+        local = cuts
         start = {}
         coarsen &= self.opts.coarsen
         pdata = s.point_data(mpts) if coarsen else None
         for kind in s.trees:
-            off, nodes = self._cuts[kind]   # every common cut covers every tree
-            rank, node, first = self._expand(off, nodes, local)
+            off, nodes = self.common_cuts[kind]   # every common cut covers every tree
+            rank, node, first = expand_csr(off, nodes, local)
             if coarsen:
                 rank, node = self._coarsen(kind, pdata, local, rank, node, first)
             start[kind] = (rank, node)
@@ -576,20 +598,19 @@ class SpatialCoherence(CoherenceStrategy):
             self.stats["nodes_saved"] += max(dr.width(rank) - mpts.count, 0)
         return start, pdata
 
-    def _member_parts(self, clusters: np.ndarray) -> list:
-        """Consecutive slices of a batch's members (of ``clusters``) whose common cuts hold
-        about :attr:`MEMBER_START_ENTRIES` entries together (at most that and one member's
-        more); none for no members."""
-        if not clusters.size:
+    def _member_parts(self, cuts: np.ndarray) -> list:
+        """Consecutive slices of a batch's members (of common cuts ``cuts``) whose common
+        cuts hold about :attr:`MEMBER_START_ENTRIES` entries together (at most that and one
+        member's more); none for no members."""
+        if not cuts.size:
             return []
-        local = self._local[clusters]
-        n = np.zeros(clusters.size, np.int64)
-        for off, _ in self._cuts.values():
-            n += off[local + 1] - off[local]
+        n = np.zeros(cuts.size, np.int64)
+        for off, _ in self.common_cuts.values():
+            n += off[cuts + 1] - off[cuts]
         ends = np.cumsum(n)
         cut = np.searchsorted(ends, np.arange(1, int(ends[-1]) // self.MEMBER_START_ENTRIES + 1)
                               * self.MEMBER_START_ENTRIES, side="right")
-        bounds = np.unique(np.concatenate([[0], cut, [clusters.size]]))
+        bounds = np.unique(np.concatenate([[0], cut, [cuts.size]]))
         return [slice(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:]) if b1 > b0]
 
     def _coarsen(self, kind: str, pdata: dict, local, rank, node, first):
@@ -602,7 +623,7 @@ class SpatialCoherence(CoherenceStrategy):
         no accuracy, and no ray: the member refines the parent again, and the child that
         shares the parent's representative reuses its visibility."""
         poff, pos, parent = self._pairs[kind]
-        prank, ppos, _, ppar = self._expand(poff, pos, local, parent)
+        prank, ppos, _, ppar = expand_csr(poff, pos, local, parent)
         if not dr.width(prank):
             return rank, node
         tree = self.search.trees[kind]
@@ -633,16 +654,18 @@ class SpatialCoherence(CoherenceStrategy):
         base = index_range(a, pts.count)
         out = {f: dr.gather(type(v), v, base) for f, v in self._result.items()}
         todo = np.flatnonzero(~self._done[a:a + pts.count])
-        if self.estimator is not None:   # every point estimated from its cluster's cut
-            start, _ = self._start(self._cluster[a:a + pts.count], pts, coarsen=False)
+        if self.light_sampler is not None:   # every point estimated from its cluster's cut
+            start, _ = self.start_cuts(self.common_cut_of[a:a + pts.count], pts,
+                                       coarsen=False)
             st["shared_cut_entries"] = st.get("shared_cut_entries", 0) + \
                 sum(dr.width(p) for p, _ in start.values())
             return self.estimate(pts, start)
-        clusters = self._cluster[a:a + pts.count][todo]
-        for part in self._member_parts(clusters):
+        cuts = self.common_cut_of[a:a + pts.count][todo]
+        for part in self._member_parts(cuts):
             mpts = pts.take(u32(todo[part]))
-            start, pdata = self._start(clusters[part], mpts)
+            start, pdata = self.start_cuts(cuts[part], mpts)
             res = self.run(mpts, start=start, pdata=pdata)
+            st["member_searches"] += 1
             st["member_nodes"] += res.counters["nodes_evaluated"]
             st["member_rays"] += res.counters["shadow_rays"]
             idx = u32(todo[part])

@@ -19,7 +19,7 @@ import mitsuba as mi
 
 from .. import require_jit_variant
 from ..props import Param, Schema
-from ..shading import ShadingPoints, Splat, accumulate, camera_pass
+from ..shading import ShadingPoints, accumulate, camera_pass
 from ..vpls import VPL_PARAMS, SceneEmitters, VPLOptions, VPLSet, generate_vpls
 
 #: the camera-side and working-memory parameters of every many-light integrator
@@ -89,7 +89,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self._group_start = 0
         #: set by :meth:`_prepare_lights`: the lights do not depend on the pass (no VPL of
         #: theirs is drawn with the pass's seed), so later passes re-use pass 0's lights and
-        #: a camera group's samples are shaded together, in the same kernels
+        #: (:attr:`pointwise`) a camera group's samples are shaded together, in the same
+        #: kernels
         self.pass_independent = False
         self._vpl_cache = None
         self._time_gen = self._time_prep = 0.0   # (light_times)
@@ -143,6 +144,14 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         long as they fit: benchmarks compare integrators on the very same lights."""
         self._vpl_cache = other._vpl_cache
 
+    @property
+    def pointwise(self) -> bool:
+        """Whether a point's estimate depends on that point alone (not on the points shaded
+        with it): then the passes of a camera pass are shaded together when the lights are
+        :attr:`pass_independent`. Either way a pass's image is the same whatever passes are
+        traced or rendered with it."""
+        return True
+
     def _prepare_lights(self, scene: "mi.Scene", vpls: VPLSet) -> None:
         """Hook for per-VPL-set preprocessing (light trees)."""
 
@@ -182,8 +191,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         sums = self.render_part(scene, sensor, seed, spp)
-        return self._develop(sensor.film(), sums.image, sums.weights, sums.alpha, sums.width,
-                             sums.height, develop)
+        if not develop:   # (as Mitsuba's: the film holds the samples, develop() gives them)
+            self.put_block(sensor.film(), sums)
+            return mi.TensorXf()
+        return self.develop(sensor.film(), sums)
 
     def render_part(self, scene: "mi.Scene", sensor=0, seed: int = 0, spp: int = 0,
                     passes: tuple[int, int] | None = None, tile=None) -> "FilmSums":
@@ -194,11 +205,14 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         ``fresh_vpls``. The camera rays of up to ``CAMERA_SAMPLES`` samples are traced in
         one camera pass (its cost is partly per call: Mitsuba's emitter lookup with
         thousands of emitters) and split into the passes: the memory is bounded at any
-        spp. The camera passes start at ``p0`` (every ``CAMERA_SAMPLES`` / pixels passes
-        after it), each seeded by its first pass: parts split at those boundaries sum to
-        the whole render's sums. When the lights are :attr:`pass_independent` the samples
-        of a camera pass are shaded together (the kernels that call the scene's emitters
-        and BSDFs, whose tracing is paid per call, then run once for all of them)."""
+        spp. Every camera sample is drawn from (seed, pass, pixel of the frame) alone
+        (:class:`~lightcuts_mi.shading.CameraRandom`), and so are the estimator's random
+        numbers: a pass's sums are the same whatever passes are traced with it, so parts
+        split anywhere sum to the whole render's sums (and, for a :attr:`pointwise`
+        estimate, tiles too). When the lights are :attr:`pass_independent` and the
+        estimate :attr:`pointwise`, the samples of a camera pass are shaded together (the
+        kernels that call the scene's emitters and BSDFs, whose tracing is paid per call,
+        then run once for all of them)."""
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         if spp == 0:
@@ -214,7 +228,10 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         times = dict.fromkeys(("time_vpls_s", "time_prepare_s", "time_camera_s",
                                "time_shading_s"), 0.0)
         n_points = 0
-        size = sensor.film().crop_size() if tile is None else tile[2:]
+        whole = tuple(int(v) for v in sensor.film().crop_size())
+        if tile is not None and tuple(int(v) for v in tile[2:]) != whole:
+            self.check_tiles()
+        size = whole if tile is None else tile[2:]
         self._resolve_vpls(sensor)
         self._rendering = True
         group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
@@ -232,12 +249,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                 if (p - p0) % group == 0:
                     report("camera pass", p - p0, p1 - p0)
                     tc = _now()
-                    # the first group keeps the render's seed (a 1-spp render's image)
-                    gseed = int(seed) if p == 0 else \
-                        (int(seed) * 0x9E3779B1 + p * 0x85EBCA6B) & 0x7FFFFFFF
-                    group_cam = camera_pass(scene, sensor, gseed, min(group, p1 - p),
+                    group_cam = camera_pass(scene, sensor, seed, min(group, p1 - p),
                                             self.max_delta_depth, not self.hide_emitters,
-                                            self.max_depth, tile)
+                                            self.max_depth, tile, first_pass=p)
                     times["time_camera_s"] += _now() - tc
                     if p == p0:
                         # float64 sums: atomics add a pixel's samples in a different order
@@ -247,16 +261,16 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                         image = dr.zeros(mi.Float64, n_px * 3)
                         weights = dr.zeros(mi.Float64, n_px)
                         alpha = dr.zeros(mi.Float64, n_px)
-                        splat = Splat(sensor.film(), group_cam.width, group_cam.height, b)
+                        splat = group_cam.splat(sensor.film())
                         self.begin_render(group_cam.width, group_cam.height, p1 - p0)
                     weights += group_cam.weights
                     alpha += group_cam.alpha
                     image += group_cam.emitted   # (hide_emitters: seen through delta only)
-                if self.pass_independent and (p - p0) % group:
+                together = self.pass_independent and self.pointwise
+                if together and (p - p0) % group:
                     continue                 # (shaded with the first pass of its group)
                 self._group_start = p - (p - p0) % group
-                cam = group_cam if self.pass_independent else \
-                    group_cam.of_sample((p - p0) % group)
+                cam = group_cam if together else group_cam.of_sample((p - p0) % group)
                 ts = _now()
                 self.begin_shading(scene, vpls, cam)
                 n_all = sum(q.count for q in cam.points)
@@ -300,11 +314,35 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self._rendering = False
         return FilmSums(image, weights, alpha, cam.width, cam.height, cam.border)
 
-    def _develop(self, film: "mi.Film", image, weights, alpha, width: int, height: int,
-                 develop: bool) -> "mi.TensorXf":
+    def check_tiles(self) -> None:
+        """Raise ValueError unless a frame split into tiles is this integrator's frame: a
+        :attr:`pointwise` estimate only (a tile would end the clusters of a mode that
+        shares work between the points of a pass at its edges: another image)."""
+        if not self.pointwise:
+            raise ValueError(
+                f"tiles: coherence {getattr(self, 'coherence', '?')!r} shares work between "
+                "the shading points of a pass, and a tile would end its clusters at its "
+                "edges (another image than the whole frame's); split the frame by passes "
+                "(passes_per_task, the same image bit for bit) or use coherence 'none'")
+
+    def develop(self, film: "mi.Film", sums: FilmSums) -> "mi.TensorXf":
+        """The developed film of a render's (or a whole frame's) filtered sums
+        (:meth:`put_block`, then ``film.develop()``): what :meth:`render` returns, and what
+        the farm's client develops the frame with."""
+        self.put_block(film, sums)
+        return film.develop()
+
+    def put_block(self, film: "mi.Film", sums: FilmSums) -> None:
         """The filtered sums into one image block of ``film`` (channels: RGB, alpha where
-        the film has one, the weight, then the AOVs), and the developed film. ``alpha``:
-        the filtered coverage (:attr:`~lightcuts_mi.shading.CameraPass.alpha`)."""
+        the film has one, the weight, then the AOVs of the last render), as Mitsuba's
+        integrators put theirs. ``sums.alpha``: the filtered coverage
+        (:attr:`~lightcuts_mi.shading.CameraPass.alpha`); ``sums.border`` must be 0 (a
+        whole crop window)."""
+        if sums.border:
+            raise ValueError("develop: the sums of a tile (border > 0); add the tiles' sums "
+                             "into the frame's first (lightcuts_mi.farm)")
+        image, weights, alpha = sums.image, sums.weights, sums.alpha
+        width, height = sums.width, sums.height
         aovs = self.aov_names()
         n = film.prepare(aovs)
         base = n - len(aovs)           # R, G, B[, A], W
@@ -326,7 +364,6 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         block = mi.ImageBlock(mi.TensorXf(data, shape=(height, width, n)),
                               film.crop_offset(), film.rfilter())
         film.put_block(block)
-        return film.develop() if develop else mi.TensorXf()
 
     def aov_values(self, width: int, height: int) -> list:
         """Per-pixel values (Float, ``width * height``) of the channels of :meth:`aov_names`,

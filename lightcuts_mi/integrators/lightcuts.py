@@ -144,15 +144,16 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.error_bound = v["error_bound"]
         self.max_cut_size = v["max_cut_size"]
         self.keep_aovs = v["aovs"]
-        self.estimator = v["estimator"]
-        self.est = ESTIMATORS[self.estimator]   #: what the estimator decides (estimators.py)
+        self.estimator = v["estimator"]   #: the estimator's name (the parameter's value)
+        #: what the estimator decides (:class:`~lightcuts_mi.estimators.EstimatorSpec`)
+        self.estimator_spec = ESTIMATORS[self.estimator]
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
         self.env_leaves = v["env_leaves"]
         self.mis, self.mis_heuristic = v["mis"], v["mis_heuristic"]
         self.indirect, self.rr_depth = v["indirect"], v["rr_depth"]
         if self.indirect == "paths":
-            if not self.est.samples_lights:
+            if not self.estimator_spec.samples_lights:
                 raise ValueError("parameter 'indirect': 'paths' needs "
                                  "estimator='stochastic' (the bounded estimator's indirect "
                                  "light is its indirect VPLs); use indirect='vpls'")
@@ -164,8 +165,9 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self._ray_clock = None     #: a RayClock per render with time_rays (begin_render)
         #: the coherence mode (checked against the estimator and the error bound)
         self.mode = coherence.mode(self.coherence, self.estimator, self.error_bound)
-        self.spatial = SpatialOptions.from_values(v)
-        self.image = ImageCoherenceOptions.from_values(v)
+        self.spatial_options = SpatialOptions.from_values(v)   #: coherence "spatial"'s
+        #: the image-block modes' ("sharing", "reconstruction")
+        self.image_options = ImageCoherenceOptions.from_values(v)
         self.trees: dict = {}
         self.standins: dict = {}   #: kind -> each light's share of the emitter it stands for
         self._materials = None     #: (id(scene), material table) of the last scene
@@ -180,10 +182,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.standins = {}
         self.near_mis = False
         self.leaf_of_emitter = {}
-        mis = self.est.samples_lights and self.mis
+        mis = self.estimator_spec.samples_lights and self.mis
         for kind, lights in vpls.lights.items():
             leaves = np.zeros(0)
-            if kind in self.est.leaf_kinds(self.params):
+            if kind in self.estimator_spec.leaf_kinds(self.params):
                 boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag, kind,
                                       1 if mis else ENV_LEAVES)
                 lights, leaves, lo, hi, standin = emitter_lights(lights, boxes)
@@ -217,6 +219,10 @@ class LightcutsIntegrator(ManyLightIntegrator):
     def indirect_by_vpls(self) -> bool:
         return self.indirect == "vpls"
 
+    @property
+    def pointwise(self) -> bool:
+        return self.mode.pointwise
+
     def _seedless(self, scene, kind: str, lights) -> bool:
         """Whether every light of a tree is the same in every pass: a leaf that stands for
         its emitter (drawn by the emitter itself: the VPLs only placed it, in pass 0), or
@@ -234,26 +240,28 @@ class LightcutsIntegrator(ManyLightIntegrator):
         # of a batch reached max_cut_size in every tree, 2^27 entries are ~5 GB. Stochastic
         # cuts are small (cut_size): larger batches, fewer kernels (each kernel that calls
         # the emitters pays their tracing)
-        worst = self.est.cut_cap(self.params) * max(1, len(vpls.lights))
-        return int(np.clip((self.batch_size * 64) // worst, 1024, 1 << self.est.max_batch_log2))
+        worst = self.estimator_spec.cut_cap(self.params) * max(1, len(vpls.lights))
+        return int(np.clip((self.batch_size * 64) // worst, 1024,
+                           1 << self.estimator_spec.max_batch_log2))
 
     def begin_shading(self, scene, vpls, cam) -> None:
-        # (stochastic: small cuts chosen without shadow rays; the estimator traces its own)
+        # (stochastic: small cuts chosen without shadow rays; the light sampler traces its own)
+        spec = self.estimator_spec
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
-                                self.est.cut_cap(self.params), self.error_bound,
-                                visibility=self.est.search_traces_rays)
+                                spec.cut_cap(self.params), self.error_bound,
+                                visibility=spec.search_traces_rays)
         self.search.ray_clock = self._ray_clock
-        if self.mode.loop_engine and self.est.search_traces_rays and self._ray_clock is None:
+        if self.mode.loop_engine and spec.search_traces_rays and self._ray_clock is None:
             self.search.engine = self.cut_engine
-        sampler = self.est.sampler(self.search, scene, self)
-        # the estimator's random key: the render's seed and the pass of each point (the
-        # group's first pass plus the point's sample: see StochasticEstimator.estimate)
+        light_sampler = spec.light_sampler(self.search, scene, self)
+        # the light sampler's random key: the render's seed and the pass of each point (the
+        # group's first pass plus the point's sample: see LightSampler.estimate)
         key = ((int(self._render_seed) * 0x9E3779B1) & 0xFFFFFFFF, int(self._group_start))
         batch = self.points_per_batch(vpls)
         covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])).size \
             if cam.points else 0
-        ctx = PassContext(self.search, scene, sampler, key, batch, cam.width, cam.height,
-                          covered, self.spatial, self.image)
+        ctx = PassContext(self.search, scene, light_sampler, key, batch, cam.width, cam.height,
+                          covered, self.spatial_options, self.image_options)
         self.strategy = self.mode.strategy(self.estimator, ctx)
 
     def begin_render(self, width: int, height: int, spp: int) -> None:
@@ -310,7 +318,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "shadow_rays_reused": c["shadow_rays_reused"],
             "estimator": self.estimator,
             "indirect": self.indirect,
-            "mis": bool(self.est.samples_lights and self.mis),
+            "mis": bool(self.estimator_spec.samples_lights and self.mis),
             "cut_engine": self.search.engine,
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
@@ -326,7 +334,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
                 c["loop_lane_iterations"] / c["loop_packet_slots"]
         if self._strategy_stats:   # (none has no statistics of its own)
             self.stats[self.coherence] = self.strategy.summary(dict(self._strategy_stats))
-        if c["unbounded_points"] and self.est.guarantees_error:
+        if c["unbounded_points"] and self.estimator_spec.guarantees_error:
             import warnings
 
             seen = ", ".join(f"{name} ({n:,} points)" for name, n in
@@ -337,7 +345,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
                           f"{self.max_cut_size} are summed exactly over all VPLs (as slow as "
                           "the vpl integrator there)")
         limited = (c["limited_points"] - c["exact_points"]) / max(self._points, 1)
-        if limited > self.LIMITED_WARN and self.est.guarantees_error:
+        if limited > self.LIMITED_WARN and self.estimator_spec.guarantees_error:
             import warnings
 
             warnings.warn(f"lightcuts: {c['limited_points'] - c['exact_points']:,} of "
