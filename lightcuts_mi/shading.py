@@ -198,9 +198,10 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     """Trace primary rays (and delta chains) and collect the shading points: one sample per
     pixel of each of the passes ``first_pass ... first_pass + spp - 1``, drawn by
     :class:`CameraRandom` (a function of ``seed``, the pass and the pixel).
-    ``emitters=False``: leave the radiance of the emitters seen directly out
-    (``hide_emitters``, as ``path``'s: those seen through mirrors and glass stay; their
-    lookup costs about a second per call with thousands of emitters). ``max_depth``: as
+    ``emitters=False`` (``hide_emitters``, as ``path``'s): the camera ray goes on through
+    the area emitters it meets (:func:`skip_area_emitters`) and the environment seen
+    directly is left out; emitters seen through mirrors and glass stay (their lookup
+    costs about a second per call with thousands of emitters). ``max_depth``: as
     ``path``'s (-1: unbounded): an emitter hit at delta depth k counts if k < max_depth,
     and the hit becomes a shading point (lit) if k + 1 < max_depth. ``tile``: ``(x, y,
     width, height)``, a window of the film's crop window to trace alone (pixel indices
@@ -241,7 +242,10 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     ctx_delta.type_mask = mi.BSDFFlags.Delta
     points = []
     for depth in range(max_delta_depth + 1):
-        si = scene.ray_intersect(ray, active)
+        if depth == 0 and not emitters:
+            si = skip_area_emitters(scene, ray, active)
+        else:
+            si = scene.ray_intersect(ray, active)
         valid = active & si.is_valid()
         bsdf = si.bsdf(ray)
         flags = bsdf.flags()
@@ -279,6 +283,26 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         dr.eval(ray, throughput, active, emitted)
     dr.eval(emitted, weights, alpha)
     return CameraPass(points, emitted, w, h, spp, weights, alpha, border, (x0, y0))
+
+
+def skip_area_emitters(scene: "mi.Scene", ray: "mi.Ray3f", active) -> "mi.SurfaceInteraction3f":
+    """The first surface along ``ray`` that is not an area emitter: with ``hide_emitters``
+    a camera ray goes on through every area emitter it meets (as Mitsuba 3.9's ``path``
+    and ``prb``, ``Integrator.skip_area_emitters``), so the surface behind a hidden lamp
+    is seen, and lit. One symbolic loop, whatever the number of emitters in a row."""
+    si = scene.ray_intersect(ray, active)
+    skip = active & si.is_valid() & si.shape.is_emitter()
+
+    def body(ray, si, skip):
+        ray = dr.select(skip, si.spawn_ray(ray.d), ray)
+        nxt = scene.ray_intersect(ray, skip)
+        si[skip] = nxt
+        skip &= nxt.is_valid() & nxt.shape.is_emitter()
+        return ray, si, skip
+
+    ray, si, skip = dr.while_loop((ray, si, skip), lambda ray, si, skip: skip, body,
+                                  labels=("ray", "si", "skip"), label="skip_area_emitters")
+    return si
 
 
 def accumulate(target: "mi.Float64", pts: ShadingPoints, radiance: "mi.Color3f",

@@ -89,3 +89,39 @@ def test_explicit_indirect_vpls_with_direct_only_depth_is_an_error():
     with pytest.raises(Exception) as e:
         mi.load_dict({"type": "vpl", "indirect_vpls": 1024, "max_depth": 2})
     assert "indirect_depth" in str(e.value) and "max_depth" in str(e.value)
+
+
+def test_hidden_emitters_are_seen_through_as_paths():
+    """``hide_emitters``: a camera ray goes on through the area emitters it meets (as
+    Mitsuba 3.9's ``path``), so the bulb street's points behind its 2,000 bulbs are lit
+    surfaces, not black ones: no camera point is on an emitter, and the rays that met a
+    bulb give points behind it."""
+    from lightcuts_mi.shading import camera_pass
+
+    path = os.path.join(SCENES, "bulbs.xml")
+    lightcuts_scenes.ensure_for(path)
+    scene = load_scene(path, res=RES)
+    shown, hidden = (camera_pass(scene, scene.sensors()[0], 1, 1, 0, emitters)
+                     for emitters in (True, False))
+    on_emitter = lambda cam: sum(int(np.count_nonzero(np.array(p.si.shape.is_emitter())))  # noqa: E731
+                                 for p in cam.points)
+    count = lambda cam: sum(p.count for p in cam.points)  # noqa: E731
+    assert on_emitter(shown) >= 8 and on_emitter(hidden) == 0    # (16 bulbs' points)
+    assert count(hidden) > count(shown) - on_emitter(shown)       # (the wall behind them)
+
+
+def test_hidden_emitters_image_mean_is_paths_with_every_pixel(tmp_path):
+    """The bulb street with ``hide_emitters`` (bulbs seen in 16 of its 32x24 pixels, the
+    wall right behind them bright), direct light, every pixel counted: the stochastic estimator's mean within 2.5% of ``path``'s
+    (measured +0.3% and +2.4% for two seeds at 64 spp: the wall right behind a bulb is
+    noisy), where rendering the hidden bulbs as black surfaces measured -7.8%."""
+    path = os.path.join(SCENES, "bulbs.xml")
+    lightcuts_scenes.ensure_for(path)
+    scene = load_scene(path, res=RES)
+    ref, _ = render_reference(path, max_depth=2, spp=4096, res=RES, spp_per_pass=4096,
+                              cache_dir=str(tmp_path), hide_emitters=True)
+    integ = mi.load_dict({"type": "lightcuts", "max_depth": 2, "hide_emitters": True,
+                          "area_vpls": 16, "estimator": "stochastic"})
+    img = np.mean([np.array(integ.render(scene, seed=s, spp=64)) for s in range(2)], axis=0)
+    bias = compare(img, ref, with_flip=False)["mean_bias"]
+    assert abs(bias) < 0.025, bias

@@ -123,16 +123,16 @@ def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
 
 def test_mis_direct_light_converges_on_glossy_many_lights(tmp_path):
     """Direct light (``max_depth`` 2) with MIS, balance and power heuristics, on the bulb
-    street (chrome, glossy and diffuse surfaces): the image mean of two seeds within 1.5% of
-    ``path``'s (its 2,048-spp reference at 32x24 is itself noisy: light sampling alone
-    measured -0.8% at 64x48), and within 0.5% of light sampling alone (MIS adds no bias)."""
+    street (chrome, glossy and diffuse surfaces): the image mean of two seeds within 1% of
+    ``path``'s (hidden bulbs seen through, as ``path`` sees them: rendered black they put
+    the mean 1.26% low), and within 0.5% of light sampling alone (MIS adds no bias)."""
     _, alone, _ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis=False), 2, 32,
                              tmp_path=tmp_path)
     for h in ("balance", "power"):
         _, both, integ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis_heuristic=h), 2, 32,
                                     tmp_path=tmp_path)
         assert integ.strategy.light_sampler.bsdf_mis
-        assert abs(both["mean_bias"]) < 0.015, (h, both["mean_bias"])
+        assert abs(both["mean_bias"]) < 0.01, (h, both["mean_bias"])
         assert abs(both["mean_bias"] - alone["mean_bias"]) < 0.005, \
             (h, both["mean_bias"], alone["mean_bias"])
 

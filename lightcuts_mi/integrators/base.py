@@ -26,9 +26,10 @@ from ..vpls import VPL_PARAMS, SceneEmitters, VPLOptions, VPLSet, generate_vpls
 RENDER_PARAMS = Schema(
     Param("max_delta_depth", int, 6, "delta (mirror/glass) bounces followed from the camera "
           "to the first non-delta surface", minimum=0),
-    Param("hide_emitters", bool, False, "do not add the radiance of directly seen emitters "
-          "(as ``path``'s: emitters seen in mirrors and through glass stay) "
-          "and of the environment"),
+    Param("hide_emitters", bool, False, "hide the emitters seen directly, as ``path``'s: "
+          "camera rays go on through area emitters to the surfaces behind them, and the "
+          "environment seen directly is left out (emitters seen in mirrors and through "
+          "glass stay)"),
     Param("max_depth", int, -1, "the longest light path, as ``path``'s ``max_depth`` (-1: "
           "unbounded, 2: direct light only, 1: emitters only); the camera's delta bounces "
           "count"),
