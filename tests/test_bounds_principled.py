@@ -96,7 +96,7 @@ def box_ratios(val, bound, k, s):
 WRAPS = ["plain", "plain", "twosided", "mask", "normalmap", "bumpmap"]
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)  # (each example compiles its BSDF)
 @given(seed=st.integers(0, 2**31 - 1), thin=st.booleans(), how=st.sampled_from(WRAPS),
        back=st.booleans(), textures=st.sampled_from([0.0, 0.4, 1.0]))
 def test_principled_m_upper_dominates(seed, thin, how, back, textures):
