@@ -56,7 +56,8 @@ def add_render_options(r) -> None:
     g.add_argument("--passes-per-task", type=positive_int("--passes-per-task"), default=None,
                    metavar="N", help="passes (samples per pixel) per task (default 8)")
     g.add_argument("--tiles", type=_tiles, default=(1, 1), metavar="CxR",
-                   help="also split the frame into C x R tiles (default 1x1)")
+                   help="also split the frame into C x R tiles (default 1x1; coherence none only: "
+                        "the clustering modes split by passes)")
     g.add_argument("--retries", type=_count("--retries"), default=1, metavar="N",
                    help="re-runs of a task that raised unexpectedly (default 1)")
 
