@@ -245,20 +245,38 @@ class CutSearch:
     # ---------------------------------------------------------------- pieces
     def point_data(self, pts: ShadingPoints) -> dict:
         """Per-point arrays the bounds need, computed once per batch."""
-        si = pts.si
+        return self.point_data_at(pts.si)
+
+    def point_data_at(self, si: "mi.SurfaceInteraction3f") -> dict:
+        """:meth:`point_data` of interactions (the path loop's vertices, one per lane)."""
         return {"x": mi.Point3f(si.p), "n": mi.Vector3f(si.sh_frame.n),
                 "wo": mi.Vector3f(si.to_world(si.wi)),
                 "pm": point_material(self.materials, si)}
+
+    @staticmethod
+    def entry_data(pdata: dict, point) -> dict:
+        """The point data (:meth:`point_data`) of the entries' points."""
+        return {k: dr.gather(type(v), v, point) for k, v in pdata.items()}
 
     def bound(self, tree: DeviceTree, pdata: dict, point, node,
               policy: SearchPolicy | None = None) -> "mi.Float":
         """Error bound ``M_up G_up I`` (mean RGB) of the entries (point, node); 0 for leaves
         (``policy``: its :meth:`SearchPolicy.g_upper` if it adjusts the bound)."""
-        x, bmin, bmax, axis, cos_half, clamp = self.node_data(tree, pdata, point, node)
-        g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
+        adjust = None
         if policy is not None and policy.adjusts_bound:
-            g_up = policy.g_upper(tree.kind, point, x, bmin, bmax, g_up)
-        m_up = self.m_up(tree, pdata, point, x, bmin, bmax)
+            def adjust(x, bmin, bmax, g_up):
+                return policy.g_upper(tree.kind, point, x, bmin, bmax, g_up)
+        return self.bound_at(tree, self.entry_data(pdata, point), node, adjust)
+
+    def bound_at(self, tree: DeviceTree, pd: dict, node, adjust=None) -> "mi.Float":
+        """:meth:`bound` of entries whose point data ``pd`` is their own
+        (:meth:`entry_data`, or a path vertex's :meth:`point_data_at`); ``adjust(x, bmin,
+        bmax, g_up)``: a policy's geometric bound."""
+        x, bmin, bmax, axis, cos_half, clamp = self.node_data_at(tree, pd, node)
+        g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
+        if adjust is not None:
+            g_up = adjust(x, bmin, bmax, g_up)
+        m_up = self.m_up_at(tree, pd, x, bmin, bmax)
         I = dr.gather(mi.Color3f, tree.intensity, node)
         leaf = node < tree.n_lights
         err = dr.select(leaf | ~(mean_rgb(I) > 0), 0.0, mean_rgb(mi.Color3f(m_up) * I) * g_up)
@@ -267,21 +285,28 @@ class CutSearch:
     @staticmethod
     def node_data(tree: DeviceTree, pdata: dict, point, node) -> tuple:
         """The point's position and the node's box, cone and clamp, per entry."""
-        return (dr.gather(mi.Point3f, pdata["x"], point),
+        return CutSearch.node_data_at(tree, {"x": dr.gather(mi.Point3f, pdata["x"], point)},
+                                      node)
+
+    @staticmethod
+    def node_data_at(tree: DeviceTree, pd: dict, node) -> tuple:
+        """:meth:`node_data` of entries with their own point data ``pd``."""
+        return (mi.Point3f(pd["x"]),
                 dr.gather(mi.Vector3f, tree.bmin, node), dr.gather(mi.Vector3f, tree.bmax, node),
                 dr.gather(mi.Vector3f, tree.axis, node), dr.gather(mi.Float, tree.cos_half, node),
                 dr.gather(mi.Float, tree.clamp, node))
 
     def m_up(self, tree: DeviceTree, pdata: dict, point, x, bmin, bmax) -> "mi.Color3f":
         """``M_up``: the material bound over the node's box of directions at the point."""
+        return self.m_up_at(tree, self.entry_data(pdata, point), x, bmin, bmax)
+
+    def m_up_at(self, tree: DeviceTree, pd: dict, x, bmin, bmax) -> "mi.Color3f":
+        """:meth:`m_up` of entries with their own point data ``pd``."""
         if tree.kind == "directional":
             rmin, rmax = bmin, bmax
         else:
             rmin, rmax = bmin - mi.Vector3f(x), bmax - mi.Vector3f(x)
-        pm = dr.gather(type(pdata["pm"]), pdata["pm"], point)
-        return mi.Color3f(m_upper(pm, dr.gather(mi.Vector3f, pdata["n"], point),
-                                  dr.gather(mi.Vector3f, pdata["wo"], point), rmin, rmax,
-                                  self.glossy))
+        return mi.Color3f(m_upper(pd["pm"], pd["n"], pd["wo"], rmin, rmax, self.glossy))
 
     def evaluate(self, tree: DeviceTree, pts: ShadingPoints, pdata: dict, point, node,
                  mgv_in=None, reuse=None, vis_in=None,

@@ -192,21 +192,32 @@ class CameraRandom:
         return mi.Point2f(x, self.rng.next_float32(active))
 
 
-def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
-                max_delta_depth: int, emitters: bool = True, max_depth: int = -1,
-                tile=None, first_pass: int = 0) -> CameraPass:
-    """Trace primary rays (and delta chains) and collect the shading points: one sample per
-    pixel of each of the passes ``first_pass ... first_pass + spp - 1``, drawn by
-    :class:`CameraRandom` (a function of ``seed``, the pass and the pixel).
-    ``emitters=False`` (``hide_emitters``, as ``path``'s): the camera ray goes on through
-    the area emitters it meets (:func:`skip_area_emitters`) and the environment seen
-    directly is left out; emitters seen through mirrors and glass stay (their lookup
-    costs about a second per call with thousands of emitters). ``max_depth``: as
-    ``path``'s (-1: unbounded): an emitter hit at delta depth k counts if k < max_depth,
-    and the hit becomes a shading point (lit) if k + 1 < max_depth. ``tile``: ``(x, y,
-    width, height)``, a window of the film's crop window to trace alone (pixel indices
-    are the tile's, positions the crop window's, as a whole frame's samples, bit for bit;
-    the sums have a border of :meth:`Splat.reach`)."""
+@dataclass
+class CameraRays:
+    """The camera rays of a camera pass (:func:`camera_rays`), one lane per sample."""
+
+    ray: "mi.Ray3f"
+    throughput: "mi.Color3f"   #: the sensor's weight
+    pos: "mi.Point2f"          #: position in the crop window (pixels)
+    pixel: "mi.UInt32"         #: the window's (tile's) pixel index
+    film_pixel: "mi.UInt32"    #: the crop window's pixel index
+    sample: "mi.UInt32"        #: the sample's index in its pixel (its pass: first + sample)
+    sampler: "CameraRandom"    #: each sample's stream, after the ray's numbers
+    splat: "Splat"
+    weights: "mi.Float64"      #: the filter weights of the samples (:attr:`CameraPass.weights`)
+    width: int
+    height: int
+    border: int
+    origin: tuple
+
+
+def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, tile=None,
+                first_pass: int = 0) -> CameraRays:
+    """One camera ray per pixel of each of the passes ``first_pass ... first_pass + spp -
+    1`` of the crop window (or of ``tile = (x, y, width, height)`` in it), drawn by
+    :class:`CameraRandom` (a function of ``seed``, the pass and the pixel), and the sums
+    of their filter weights: what :func:`camera_pass` and the path loop
+    (:mod:`lightcuts_mi.pathloop`) start from."""
     film = sensor.film()
     size = film.crop_size()
     w, h = (int(size[0]), int(size[1])) if tile is None else (int(tile[2]), int(tile[3]))
@@ -232,11 +243,35 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         time += sampler.next_1d() * sensor.shutter_open_time()
     ray, ray_w = sensor.sample_ray(time, sampler.next_1d(), pos_adj, sampler.next_2d())
     throughput = mi.Color3f(ray_w)
+    n_px = (w + 2 * border) * (h + 2 * border)
+    weights = dr.zeros(mi.Float64, n_px)
+    splat.add(weights, 1, [mi.Float(1.0)], pos)
+    return CameraRays(ray, throughput, pos, pixel, film_pixel, idx % spp, sampler, splat,
+                      weights, w, h, border, (x0, y0))
+
+
+def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
+                max_delta_depth: int, emitters: bool = True, max_depth: int = -1,
+                tile=None, first_pass: int = 0) -> CameraPass:
+    """Trace primary rays (and delta chains) and collect the shading points: one sample per
+    pixel of each of the passes ``first_pass ... first_pass + spp - 1``, drawn by
+    :class:`CameraRandom` (a function of ``seed``, the pass and the pixel).
+    ``emitters=False`` (``hide_emitters``, as ``path``'s): the camera ray goes on through
+    the area emitters it meets (:func:`skip_area_emitters`) and the environment seen
+    directly is left out; emitters seen through mirrors and glass stay (their lookup
+    costs about a second per call with thousands of emitters). ``max_depth``: as
+    ``path``'s (-1: unbounded): an emitter hit at delta depth k counts if k < max_depth,
+    and the hit becomes a shading point (lit) if k + 1 < max_depth. ``tile``: ``(x, y,
+    width, height)``, a window of the film's crop window to trace alone (pixel indices
+    are the tile's, positions the crop window's, as a whole frame's samples, bit for bit;
+    the sums have a border of :meth:`Splat.reach`)."""
+    cr = camera_rays(scene, sensor, seed, spp, tile, first_pass)
+    ray, throughput, pos, pixel, sampler, splat = (cr.ray, cr.throughput, cr.pos, cr.pixel,
+                                                   cr.sampler, cr.splat)
+    w, h, border, (x0, y0), weights = cr.width, cr.height, cr.border, cr.origin, cr.weights
     active = mi.Bool(True)
     n_px = (w + 2 * border) * (h + 2 * border)
     emitted = dr.zeros(mi.Float64, n_px * 3)   # (double: see integrators/base.py)
-    weights = dr.zeros(mi.Float64, n_px)
-    splat.add(weights, 1, [mi.Float(1.0)], pos)
     alpha = dr.zeros(mi.Float64, n_px)
     ctx_delta = mi.BSDFContext()
     ctx_delta.type_mask = mi.BSDFFlags.Delta
@@ -270,9 +305,9 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                                         dr.gather(mi.Color3f, throughput, sel),
                                         dr.gather(mi.UInt32, pixel, sel),
                                         dr.gather(mi.BSDFPtr, bsdf, sel),
-                                        sample=dr.gather(mi.UInt32, idx % spp, sel),
+                                        sample=dr.gather(mi.UInt32, cr.sample, sel),
                                         pos=dr.gather(mi.Point2f, pos, sel), depth=depth,
-                                        film_pixel=dr.gather(mi.UInt32, film_pixel, sel)))
+                                        film_pixel=dr.gather(mi.UInt32, cr.film_pixel, sel)))
         active = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)
         if depth == max_delta_depth or not dr.any(active) or depth + 1 == max_depth:
             break
@@ -374,9 +409,16 @@ def light_terms(pts: ShadingPoints, pidx: "mi.UInt32", lights: PointLights, j: "
     multiply by the light's (or its cluster's) intensity and visibility for the radiance.
     """
     si = dr.gather(mi.SurfaceInteraction3f, pts.si, pidx, active)
+    return light_terms_at(si, dr.gather(mi.BSDFPtr, pts.bsdf, pidx, active), lights, j,
+                          active)
+
+
+def light_terms_at(si: "mi.SurfaceInteraction3f", bsdf, lights: PointLights, j: "mi.UInt32",
+                   active=True):
+    """:func:`light_terms` of the lanes' own points (``si``, ``bsdf``: one per lane; the
+    path loop's vertices)."""
     wi, dist, G = geometry(lights, j, si.p, active)
     active = mi.Bool(active) & (G > 0)
-    bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pidx, active)
     M = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, si.to_local(wi), active))
     mg = dr.select(active, M * G, 0.0)
     return mg, shadow_ray(si, lights, wi, dist), active & (dr.max(mg) > 0)

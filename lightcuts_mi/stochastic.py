@@ -342,11 +342,7 @@ class LightSampler:
         hit = self.scene.ray_intersect(ray, active)
         L = dr.zeros(mi.Color3f, P)
         if self.leaf_of_emitter or delta_lobes:
-            emitter = hit.emitter(self.scene, active)       # (the environment on a miss)
-            eid = dr.reinterpret_array(mi.UInt32, emitter)
-            Le = mi.Color3f(emitter.eval(hit, active))
-            ds = mi.DirectionSample3f(self.scene, hit, si)
-            p_e = emitter.pdf_direction(si, ds, active & (eid > 0))
+            eid, Le, p_e = self.hit_emission(si, hit, active)
             delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
             # (one kernel holds the calls over the emitters: see shading.camera_pass)
             dr.eval(hit, eid, Le, p_e, delta)
@@ -382,6 +378,17 @@ class LightSampler:
         out = (vpts, go, dr.gather(mi.Color3f, w, go), vkey)
         dr.eval(vpts.si, vpts.bsdf, vpts.weight, vpts.pixel, vpts.film_pixel, out[2], vkey)
         return L, traced, out
+
+    def hit_emission(self, si, hit, active) -> tuple:
+        """The emitter that a BSDF direction from ``si`` reaches at ``hit`` (the
+        environment on a miss): its id (``dr.reinterpret_array(UInt32, EmitterPtr)``, 0:
+        none), its radiance toward ``si`` and its own density of the direction
+        (``pdf_direction``: what its leaf's sample draws)."""
+        emitter = hit.emitter(self.scene, active)
+        eid = dr.reinterpret_array(mi.UInt32, emitter)
+        Le = mi.Color3f(emitter.eval(hit, active))
+        ds = mi.DirectionSample3f(self.scene, hit, si)
+        return eid, Le, emitter.pdf_direction(si, ds, mi.Bool(active) & (eid > 0))
 
     def leaf_probability(self, kind: str, pdata: dict, cut, leaf, query, P: int) -> "mi.Float":
         """Per point (``query``), the probability that its cut (``cut``: (point, node)
@@ -424,12 +431,19 @@ class LightSampler:
         c`` for a diffuse BSDF). Returns the estimate, its shadow ray, and whether the ray
         is to be traced."""
         si = dr.gather(mi.SurfaceInteraction3f, pts.si, pt, active)
+        bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt, active)
+        return self.emitter_sample_at(si, bsdf, tree, light, p_light,
+                                      lambda salt: mi.sample_tea_float32(seed, key ^ salt),
+                                      active, near_mis, ctx)
+
+    def emitter_sample_at(self, si, bsdf, tree, light, p_light, rnd, active, near_mis: bool,
+                          ctx=None):
+        """:meth:`_emitter_sample` at the lanes' own points (``si``, ``bsdf``); ``rnd(salt)``:
+        the lane's random number of that salt."""
         emitter = dr.gather(mi.EmitterPtr, self.scene.emitters_dr(),
                             dr.gather(mi.UInt32, tree.lights.emitter, light, active), active)
-        bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, pt, active)
         ctx = ctx if ctx is not None else mi.BSDFContext()
-        u = mi.Point2f(mi.sample_tea_float32(seed, key ^ 0x5BD1E995),
-                       mi.sample_tea_float32(seed, key ^ 0x27D4EB2F))
+        u = mi.Point2f(rnd(0x5BD1E995), rnd(0x27D4EB2F))
         if self.bsdf_mis:
             ds, spec = emitter.sample_direction(si, u, active)   # spec = L_e / p_e
             M, p_b = bsdf.eval_pdf(ctx, si, si.to_local(ds.d), active)
@@ -449,12 +463,12 @@ class LightSampler:
         hi = dr.gather(mi.Vector3f, tree.bmax, light, active)
         gap = dr.norm(dr.maximum(dr.maximum(lo - si.p, si.p - hi), 0.0))
         c = dr.select(gap < dr.norm(hi - lo), NEAR_BSDF_SHARE, 0.0)
-        by_bsdf = mi.Bool(active) & (mi.sample_tea_float32(seed, key ^ 0x165667B1) < c)
+        by_bsdf = mi.Bool(active) & (rnd(0x165667B1) < c)
         by_em = mi.Bool(active) & ~by_bsdf
         ds, spec = emitter.sample_direction(si, u, by_em)     # spec = L_e / p_e
         Le, p_e = mi.Color3f(spec) * ds.pdf, mi.Float(ds.pdf)
         # a BSDF direction: the emitter's point where it hits the emitter first, if it does
-        bs, _ = bsdf.sample(ctx, si, mi.sample_tea_float32(seed, key ^ 0x3C6EF372), u, by_bsdf)
+        bs, _ = bsdf.sample(ctx, si, rnd(0x3C6EF372), u, by_bsdf)
         hit = self.scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)),
                                        mi.RayFlags.Minimal | mi.RayFlags.ShadingFrame, False,
                                        by_bsdf)
@@ -478,7 +492,12 @@ class LightSampler:
         weight), times the cone cosine bound for oriented lights, and the node's clamp.
         It is > 0 wherever a light of the node can contribute (M_up and the cosine
         bounds dominate the exact terms); where the material has no bound, ``I G_w``."""
-        x, bmin, bmax, axis, cos_half, clamp = self.search.node_data(tree, pdata, point, node)
+        return self.importance_at(tree, self.search.entry_data(pdata, point), node)
+
+    def importance_at(self, tree, pd: dict, node) -> "mi.Float":
+        """:meth:`importance` of entries with their own point data ``pd``
+        (:meth:`CutSearch.entry_data`, or a path vertex's ``point_data_at``)."""
+        x, bmin, bmax, axis, cos_half, clamp = self.search.node_data_at(tree, pd, node)
         if tree.kind == "directional":
             g = mi.Float(1.0)
         else:
@@ -491,9 +510,23 @@ class LightSampler:
                 g *= cos_cone_box(box_cos_bound(xv - bmax, xv - bmin, axis), cos_half)
             g = dr.minimum(g, clamp)
         I = dr.gather(mi.Color3f, tree.intensity, node)
-        m = mean_rgb(self.search.m_up(tree, pdata, point, x, bmin, bmax) * I)
+        m = mean_rgb(self.search.m_up_at(tree, pd, x, bmin, bmax) * I)
         m = dr.select(dr.isfinite(m), m, mean_rgb(I))
         return dr.select(dr.isfinite(g), m * g, 0.0)
+
+    def descent_step(self, tree, pd: dict, at, u=None, pre_target=None, active=True) -> tuple:
+        """One step of the descent from the inner nodes ``at`` (point data ``pd``): the
+        child drawn with probability ``w(c) / (w(left) + w(right))`` by ``u`` (or, with
+        ``pre_target``, the child that holds the target's depth-first position) and the
+        probability of that choice."""
+        left = dr.gather(mi.UInt32, tree.left, at, active)
+        right = dr.gather(mi.UInt32, tree.right, at, active)
+        wl = self.importance_at(tree, pd, left)
+        wr = self.importance_at(tree, pd, right)
+        # both 0: neither child can contribute, either will do
+        pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
+        go_left = (u < pl) if pre_target is None else tree.holds(left, pre_target, active)
+        return dr.select(go_left, left, right), dr.select(go_left, pl, 1 - pl)
 
     def descend(self, tree, pdata: dict, point, node, seed, key, target=None):
         """A light below each entry's node and its probability (see the module doc); with
@@ -513,21 +546,16 @@ class LightSampler:
         level = 0
         while dr.width(idx):
             pt, at = dr.gather(mi.UInt32, point, idx), dr.gather(mi.UInt32, cur, idx)
-            left = dr.gather(mi.UInt32, tree.left, at)
-            right = dr.gather(mi.UInt32, tree.right, at)
-            wl = self.importance(tree, pdata, pt, left)
-            wr = self.importance(tree, pdata, pt, right)
-            # both 0: neither child can contribute, either will do
-            pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
+            u = pre = None
             if target is None:
                 u = mi.sample_tea_float32(dr.gather(mi.UInt32, seed, idx),
                                           dr.gather(mi.UInt32, key, idx) +
                                           dr.opaque(mi.UInt32, (level * 0x632BE5AB) & 0xFFFFFFFF))
-                go_left = u < pl
             else:
-                go_left = tree.holds(left, dr.gather(mi.UInt32, pre_t, idx))
-            dr.scatter(cur, dr.select(go_left, left, right), idx)
-            dr.scatter(pdf, dr.gather(mi.Float, pdf, idx) * dr.select(go_left, pl, 1 - pl), idx)
+                pre = dr.gather(mi.UInt32, pre_t, idx)
+            nxt, p = self.descent_step(tree, self.search.entry_data(pdata, pt), at, u, pre)
+            dr.scatter(cur, nxt, idx)
+            dr.scatter(pdf, dr.gather(mi.Float, pdf, idx) * p, idx)
             dr.eval(cur, pdf)
             idx = dr.gather(mi.UInt32, idx, dr.compress(dr.gather(mi.UInt32, cur, idx)
                                                         >= n_lights))
