@@ -90,6 +90,8 @@ class CameraPass:
     #: and ``alpha`` cover ``(width + 2 border) x (height + 2 border)``; 0 for a whole frame)
     border: int = 0
     origin: tuple = (0, 0)   #: the tile's first pixel in the crop window ((0, 0): a frame)
+    #: shading points already estimated in ``emitted`` (the path loop's camera vertices)
+    shaded: int = 0
 
     def splat(self, film: "mi.Film") -> "Splat":
         """The :class:`Splat` of this pass's window (its size, border and origin)."""
@@ -224,13 +226,15 @@ def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, til
     border = 0 if tile is None else Splat.reach(film)
     n = w * h * spp
     idx = dr.arange(mi.UInt32, n)
-    pixel = idx // spp
+    spp_o = dr.opaque(mi.UInt32, int(spp))   # (a literal would compile a pass per spp)
+    pixel = idx // spp_o
     # the frame's pixel index (opaque tile offsets: one kernel for every tile of a size)
     x0, y0 = (0, 0) if tile is None else (int(tile[0]), int(tile[1]))
     fx = pixel % w + dr.opaque(mi.UInt32, x0)   # (opaque: one kernel for every tile of a size)
     fy = pixel // w + dr.opaque(mi.UInt32, y0)
     film_pixel = fy * int(size[0]) + fx
-    sampler = CameraRandom(seed, dr.opaque(mi.UInt32, int(first_pass)) + idx % spp, film_pixel)
+    sample = idx - pixel * spp_o
+    sampler = CameraRandom(seed, dr.opaque(mi.UInt32, int(first_pass)) + sample, film_pixel)
     splat = Splat(film, w, h, border, (x0, y0))
     # a sample's position may lie in the filter's reach of neighbouring pixels: Mitsuba's
     # films draw samples over the pixel only (sample_border off), and so does this pass;
@@ -246,7 +250,7 @@ def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, til
     n_px = (w + 2 * border) * (h + 2 * border)
     weights = dr.zeros(mi.Float64, n_px)
     splat.add(weights, 1, [mi.Float(1.0)], pos)
-    return CameraRays(ray, throughput, pos, pixel, film_pixel, idx % spp, sampler, splat,
+    return CameraRays(ray, throughput, pos, pixel, film_pixel, sample, sampler, splat,
                       weights, w, h, border, (x0, y0))
 
 

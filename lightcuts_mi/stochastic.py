@@ -72,12 +72,12 @@ NEAR_BSDF_SHARE = 0.5
 
 
 def emitter_boxes(emitters: "SceneEmitters", scene_diag: float, kind: str = "oriented",
-                  env_copies: int = ENV_LEAVES) -> tuple:
+                  env_copies: int = ENV_LEAVES, leaf_size: float = EMITTER_LEAF_SIZE) -> tuple:
     """The box of every emitter in the space of a light kind's tree (lo, hi: (E,3), by index
     into ``scene.emitters()``) and whether the emitter is a leaf of its own.
 
     ``oriented``: the box of the emitter's shape; a leaf when its diagonal is at most
-    ``EMITTER_LEAF_SIZE`` of the scene's. ``directional`` (a tree over directions): an
+    ``leaf_size`` (default ``EMITTER_LEAF_SIZE``) of the scene's. ``directional`` (a tree over directions): an
     environment emitter is ``env_copies`` leaves (one with MIS: its BSDF side needs the
     one leaf that stands for it), each with its share of the environment's
     power and a box that holds every direction, [-1, 1]^3 (so that a cut holds up to that
@@ -88,7 +88,7 @@ def emitter_boxes(emitters: "SceneEmitters", scene_diag: float, kind: str = "ori
         return (np.full((E, 3), -1, np.float32), np.full((E, 3), 1, np.float32),
                 emitters.kind == "env", int(env_copies))
     lo, hi = emitters.lo, emitters.hi
-    return lo, hi, np.linalg.norm(hi - lo, axis=1) <= EMITTER_LEAF_SIZE * scene_diag, 1
+    return lo, hi, np.linalg.norm(hi - lo, axis=1) <= leaf_size * scene_diag, 1
 
 
 def emitter_lights(lights: PointLights, boxes: tuple) -> tuple:

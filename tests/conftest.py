@@ -71,7 +71,7 @@ SCENE_VPLS = {
 }
 
 
-def compiled_kernels(integ, scene, seed: int) -> list[int]:
+def compiled_kernels(integ, scene, seed: int, spp: int = 1) -> list[int]:
     """Operation counts of the JIT kernels new to this process (compiled, or loaded from
     the disk cache) while rendering; kernels over 1 or 2 lanes are left out (Dr.Jit
     generates other code for width-1 inputs, and a frontier that small is rare)."""
@@ -79,7 +79,7 @@ def compiled_kernels(integ, scene, seed: int) -> list[int]:
     dr.kernel_history()   # clear
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
-        dr.eval(integ.render(scene, seed=seed, spp=1))
+        dr.eval(integ.render(scene, seed=seed, spp=spp))
         dr.sync_thread()
         hist = dr.kernel_history()
     finally:

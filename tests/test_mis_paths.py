@@ -95,7 +95,16 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
     imgs = [np.array(integ.render(scene, seed=s, spp=spp)) for s in range(2)]
     outs = [compare(i, ref, mask=keep, with_flip=False) for i in imgs]
     both = compare(0.5 * (imgs[0] + imgs[1]), ref, mask=keep, with_flip=False)
+    both["mean_se"] = _mean_error(imgs, keep)
     return outs, both, integ
+
+
+def _mean_error(imgs, keep) -> float:
+    """The relative standard error of the two renders' mean image mean (over the pixels
+    ``keep``), from the pixels' spread between the two renders."""
+    a, b = (np.asarray(i)[..., :3][keep] for i in imgs)
+    se_one = np.sqrt(np.sum((a - b) ** 2 / 2.0)) / a.size
+    return float(se_one / np.sqrt(2.0) / max(0.5 * (a.mean() + b.mean()), 1e-12))
 
 
 @pytest.mark.parametrize("name, params, depth", [
@@ -112,10 +121,13 @@ def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
     (error falling like 1/sqrt(N), where the reference's own noise allows)."""
     outs, both, integ = _mean_bias(name, dict(params, indirect="paths", max_depth=depth),
                                    depth, 32, tmp_path=tmp_path)
-    # the two seeds' mean within 1%, or within 3 of its standard errors where the seeds
-    # spread more (measured on glossy_delta: 1-1.6% per seed at 32 spp)
+    # the two seeds' mean within 1%, or within 4 of its standard errors where the image
+    # is noisier (measured: glossy_delta 1-1.6% per seed at 32 spp; the bulbs' chrome and
+    # glossy lobes -2.2% to +3.1% per seed, both engines). The standard error is the
+    # pixels' own: each pixel's variance is half its squared difference between the seeds
     b = [o["mean_bias"] for o in outs]
-    assert abs(both["mean_bias"]) < max(0.01, 3 * abs(b[0] - b[1]) / 2), (name, depth, b)
+    se = both["mean_se"]
+    assert abs(both["mean_bias"]) < max(0.01, 4 * se), (name, depth, b, se)
     one = np.mean([o["relmse"] for o in outs])
     assert both["relmse"] < 0.7 * one, (both["relmse"], one)
     assert integ.stats["indirect"] == "paths" and integ.stats["max_depth"] == depth

@@ -235,7 +235,6 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         size = whole if tile is None else tile[2:]
         self._resolve_vpls(sensor)
         self._rendering = True
-        group = int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(int(size[0] * size[1]), 1))))
         with dr.suspend_grad():
             if p0 > 0:
                 self.prime_lights(scene, sensor)
@@ -245,14 +244,16 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
                 vpls = self.vpls(scene, p)
                 if p == 0:
                     self._primed = self._prime_key(scene)
+                if p == p0:   # (after the first pass's lights: pass_independent is known)
+                    group = self.camera_group(int(size[0] * size[1]), p1 - p0)
                 times["time_vpls_s"] += self._time_gen
                 times["time_prepare_s"] += self._time_prep
                 if (p - p0) % group == 0:
                     report("camera pass", p - p0, p1 - p0)
                     tc = _now()
-                    group_cam = camera_pass(scene, sensor, seed, min(group, p1 - p),
-                                            self.max_delta_depth, not self.hide_emitters,
-                                            self.max_depth, tile, first_pass=p)
+                    group_cam = self.trace_camera(scene, sensor, seed, min(group, p1 - p),
+                                                  tile, p)
+                    n_points += group_cam.shaded
                     times["time_camera_s"] += _now() - tc
                     if p == p0:
                         # float64 sums: atomics add a pixel's samples in a different order
@@ -314,6 +315,17 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.end_shading()
         self._rendering = False
         return FilmSums(image, weights, alpha, cam.width, cam.height, cam.border)
+
+    def camera_group(self, pixels: int, spp: int) -> int:
+        """The passes traced in one camera pass (memory-bound: ``CAMERA_SAMPLES``)."""
+        return int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(pixels, 1))))
+
+    def trace_camera(self, scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
+                     tile, first_pass: int) -> "CameraPass":
+        """The camera pass of ``spp`` passes from ``first_pass``: its shading points and the
+        emitted light it sees (:func:`~lightcuts_mi.shading.camera_pass`)."""
+        return camera_pass(scene, sensor, seed, spp, self.max_delta_depth,
+                           not self.hide_emitters, self.max_depth, tile, first_pass=first_pass)
 
     def check_tiles(self) -> None:
         """Raise ValueError unless a frame split into tiles is this integrator's frame: a

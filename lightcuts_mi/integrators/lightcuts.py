@@ -37,9 +37,11 @@ from ..coherence import ImageCoherenceOptions, SpatialOptions
 from ..coherence.base import PassContext
 from ..cutsearch import CutSearch, DeviceTree, fold, new_counters
 from ..lighttree import build_light_tree, widen_leaves
+from ..pathloop import PathLoop
 from ..shading import RayClock, ShadingPoints
 from ..estimators import ESTIMATORS
-from ..stochastic import ENV_LEAVES, NO_LEAF, emitter_boxes, emitter_lights
+from ..stochastic import (EMITTER_LEAF_SIZE, ENV_LEAVES, NO_LEAF, emitter_boxes,
+                           emitter_lights)
 from ..arrays import u32
 from ..vpls import SOURCE_DIRECT, VPLSet
 from ..props import Param, Schema
@@ -79,6 +81,13 @@ SCHEMA = Schema(
           "a cluster's common cut is every member's cut as it is; with ``sharing``, the cut "
           "of the point nearest an image block's centre (``block_size`` pixels: the "
           "real-time paper's tiles); not with ``reconstruction``", choices=tuple(ESTIMATORS)),
+    Param("stochastic_engine", str, "loop", "stochastic with coherence ``none``: ``loop``, "
+          "every camera sample's whole path (camera ray, cut, lights, BSDF directions, "
+          "Russian roulette) one symbolic loop, one kernel per camera pass "
+          "(:mod:`lightcuts_mi.pathloop`); ``wavefront``, kernels per path vertex and light "
+          "kind (:class:`~lightcuts_mi.stochastic.LightSampler`). ``error_bound=\"total\"``, "
+          "``aovs`` and ``time_rays`` use the wavefront; ``stats[\"stochastic_engine\"]`` says "
+          "which ran", choices=("loop", "wavefront")),
     Param("cut_size", int, 32, "stochastic: largest cut per point (the lights sampled, and "
           "shadow rays, per point)", minimum=1),
     Param("emitter_leaves", bool, True, "stochastic: the direct VPLs of a small area "
@@ -88,6 +97,12 @@ SCHEMA = Schema(
           "own integral without the near-field 1/d^2 of point lights; within one box "
           "diagonal of an emitter sampled by area (not a sphere), half its directions are "
           "the BSDF's (one-sample MIS), which bounds the near field's weight"),
+    Param("emitter_leaf_size", float, EMITTER_LEAF_SIZE, "stochastic with "
+          "``emitter_leaves``: the largest area emitter that is a leaf, its box diagonal "
+          "over the scene's (a larger one keeps its VPLs: its importance local, but drawn "
+          "again in every pass with ``fresh_vpls``, with its light tree; a large value "
+          "makes every area emitter a leaf, and the lights then the same in every pass)",
+          minimum=0.0),
     Param("env_leaves", bool, True, "stochastic: each environment emitter is one tree leaf "
           "(16 without ``mis``, each for 1/16 of it) in place of its ``env_vpls`` VPLs, which "
           "samples its own importance map when drawn (with ``emitter_leaves``, an "
@@ -150,6 +165,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.cut_size = v["cut_size"]
         self.emitter_leaves = v["emitter_leaves"]
         self.env_leaves = v["env_leaves"]
+        self.emitter_leaf_size = v["emitter_leaf_size"]
         self.mis, self.mis_heuristic = v["mis"], v["mis_heuristic"]
         self.indirect, self.rr_depth = v["indirect"], v["rr_depth"]
         if self.indirect == "paths":
@@ -162,6 +178,12 @@ class LightcutsIntegrator(ManyLightIntegrator):
                                  "indirect light is path traced; set indirect_vpls=0 or use "
                                  "indirect='vpls'")
         self.time_rays = v["time_rays"]
+        #: the engine of the stochastic estimate (``stochastic_engine``, where it applies)
+        self.stochastic_engine = v["stochastic_engine"] if (
+            self.estimator_spec.samples_lights and self.coherence == "none"
+            and self.error_bound == "node" and not self.time_rays and not v["aovs"]) \
+            else "wavefront"
+        self._loop_stats: list = []   #: the path loop's statistics of the pass (end_pass)
         self._ray_clock = None     #: a RayClock per render with time_rays (begin_render)
         #: the coherence mode (checked against the estimator and the error bound)
         self.mode = coherence.mode(self.coherence, self.estimator, self.error_bound)
@@ -187,7 +209,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             leaves = np.zeros(0)
             if kind in self.estimator_spec.leaf_kinds(self.params):
                 boxes = emitter_boxes(self.scene_emitters(scene), vpls.scene_diag, kind,
-                                      1 if mis else ENV_LEAVES)
+                                      1 if mis else ENV_LEAVES, self.emitter_leaf_size)
                 lights, leaves, lo, hi, standin = emitter_lights(lights, boxes)
             h = lights.numpy()
             tree = build_light_tree(kind, h["p"], h["n"], h["intensity"], h["clamp"],
@@ -264,6 +286,27 @@ class LightcutsIntegrator(ManyLightIntegrator):
                           covered, self.spatial_options, self.image_options)
         self.strategy = self.mode.strategy(self.estimator, ctx)
 
+    def camera_group(self, pixels: int, spp: int) -> int:
+        # (the path loop estimates in the camera pass: lights that change per pass, one
+        # camera pass each)
+        if self.stochastic_engine == "loop" and not self.pass_independent:
+            return 1
+        return super().camera_group(pixels, spp)
+
+    def trace_camera(self, scene, sensor, seed, spp, tile, first_pass):
+        if self.stochastic_engine != "loop":
+            return super().trace_camera(scene, sensor, seed, spp, tile, first_pass)
+        spec = self.estimator_spec
+        search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
+                           spec.cut_cap(self.params), self.error_bound, visibility=False)
+        loop = PathLoop(spec.light_sampler(search, scene, self), self.cut_size,
+                        self.error_threshold, self.max_depth, self.max_delta_depth,
+                        self.hide_emitters, self.indirect == "paths", self.rr_depth)
+        cam, stats = loop.render(sensor, seed, spp, tile, first_pass)
+        cam.shaded = stats["camera_vertices"]
+        self._loop_stats.append(stats)
+        return cam
+
     def begin_render(self, width: int, height: int, spp: int) -> None:
         self._cut_sum = 0
         self._cut_max = 0
@@ -277,6 +320,15 @@ class LightcutsIntegrator(ManyLightIntegrator):
 
     def end_pass(self) -> None:
         fold(self._counters, self.strategy.counters)
+        for st in self._loop_stats:   # (the path loop's camera pass)
+            self._counters["shadow_rays"] += st["shadow_rays"]
+            # (every tree's root, then two children per node refined)
+            self._counters["nodes_evaluated"] += \
+                2 * st["cut_nodes"] - len(self.trees) * st["camera_vertices"]
+            self._cut_sum += st["cut_nodes"]
+            self._points += st["camera_vertices"]
+            self._cut_max = max(self._cut_max, st["max_cut"])
+        self._loop_stats = []
         fold(self._strategy_stats, self.strategy.stats, settings=("grid_k",))
 
     def prepare_points(self, pts: ShadingPoints) -> ShadingPoints:
@@ -320,6 +372,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
             "indirect": self.indirect,
             "mis": bool(self.estimator_spec.samples_lights and self.mis),
             "cut_engine": self.search.engine,
+            "stochastic_engine": self.stochastic_engine if self.estimator_spec.samples_lights
+            else None,
             "wavefront_steps": c["steps"],
             "cut_limited_points": c["limited_points"],
             "unbounded_bsdfs": sorted(set(getattr(self.materials, "unbounded", []) or [])),
