@@ -26,7 +26,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_engine import ROOT, spawn  # noqa: E402  (the harness)
+from bench_engine import ROOT, import_checkout, spawn  # noqa: E402  (the harness)
 
 SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
 FILES = {"cbox": os.path.join(SHARED, "mitsuba-data", "cbox", "cbox.xml"),
@@ -40,13 +40,12 @@ def scene_file(name: str) -> str:
 
 def child(job: dict) -> dict:
     """Renders of one integrator at each spp of ``job['spps']`` after a warm-up."""
-    sys.path.insert(0, ROOT)
+    import_checkout(job["tree"])
     import time
 
     import drjit as dr
     import mitsuba as mi
 
-    import lightcuts_mi  # noqa: F401  (registers the integrators)
     import lightcuts_scenes
     from lightcuts_mi.scene_io import load_scene
 
