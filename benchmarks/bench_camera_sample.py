@@ -26,7 +26,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_engine import ROOT, import_checkout, spawn  # noqa: E402  (the harness)
+from bench_engine import ROOT, alternated, timed_renders  # noqa: E402  (the harness)
 
 SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
 FILES = {"cbox": os.path.join(SHARED, "mitsuba-data", "cbox", "cbox.xml"),
@@ -40,30 +40,7 @@ def scene_file(name: str) -> str:
 
 def child(job: dict) -> dict:
     """Renders of one integrator at each spp of ``job['spps']`` after a warm-up."""
-    import_checkout(job["tree"])
-    import time
-
-    import drjit as dr
-    import mitsuba as mi
-
-    import lightcuts_scenes
-    from lightcuts_mi.scene_io import load_scene
-
-    lightcuts_scenes.ensure_for(job["scene"])
-    scene = load_scene(job["scene"], res=tuple(job["res"]))
-    integ = mi.load_dict(job["params"])
-    dr.eval(mi.render(scene, integrator=integ, spp=1, seed=0))   # kernel compilation
-    out = {}
-    for spp in job["spps"]:
-        dr.sync_thread()
-        t0 = time.perf_counter()
-        dr.eval(mi.render(scene, integrator=integ, spp=spp, seed=1))
-        dr.sync_thread()
-        out[str(spp)] = {"wall_s": time.perf_counter() - t0}
-        if job["params"]["type"] == "lightcuts":
-            out[str(spp)]["engine"] = integ.stats["stochastic_engine"]
-            out[str(spp)]["avg_cut_size"] = integ.stats["avg_cut_size"]
-    return out
+    return timed_renders(job, ("stochastic_engine", "avg_cut_size"))[0]
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -95,15 +72,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
             configs[engine] = ({"type": "lightcuts", "estimator": "stochastic",
                                 "stochastic_engine": engine, **base, **extra},
                                SPP["lightcuts"])
-        runs = {c: [] for c in configs}
-        for r in range(args.repeats):
-            for c in (list(configs) if r % 2 == 0 else list(configs)[::-1]):
-                params, spps = configs[c]
-                runs[c].append(spawn({"tree": ROOT, "scene": scene_file(name), "res": wh, "params": params,
-                                      "spps": list(spps)}, script=os.path.abspath(__file__)))
-                print(f"  {spec} round {r} {c}: " + ", ".join(
-                    f"{s} spp {v['wall_s']:.3f} s" for s, v in runs[c][-1].items()),
-                    flush=True)
+        runs = alternated(configs, args.repeats, lambda c: {
+            "tree": ROOT, "scene": scene_file(name), "res": wh, "params": configs[c][0],
+            "spps": list(configs[c][1])}, os.path.abspath(__file__), spec)
         px = wh[0] * wh[1]
         cost = {}
         for c, (_, (lo, hi)) in configs.items():

@@ -206,6 +206,50 @@ def spawn(job: dict, script: str = os.path.abspath(__file__)) -> dict:
     return json.loads(lines[-1][len("BENCH_JSON "):])
 
 
+def timed_renders(job: dict, stats: tuple = ()) -> tuple[dict, object, object]:
+    """In a child of ``job['tree']``: its scene (``job['scene']``, generated where needed,
+    at ``job['res']``), an integrator of ``job['params']``, one untimed render (kernel
+    compilation), then one timed ``mi.render`` at each spp of ``job['spps']`` (seed 1).
+    Returns {spp: {"wall_s", and the integrator's ``stats`` keys}}, the scene and the
+    integrator."""
+    import_checkout(job["tree"])
+    import time
+
+    import drjit as dr
+    import mitsuba as mi
+
+    import lightcuts_scenes
+    from lightcuts_mi.scene_io import load_scene
+
+    lightcuts_scenes.ensure_for(job["scene"])
+    scene = load_scene(job["scene"], res=tuple(job["res"]))
+    integ = mi.load_dict(job["params"])
+    dr.eval(mi.render(scene, integrator=integ, spp=1, seed=0))
+    out = {}
+    for spp in job["spps"]:
+        dr.sync_thread()
+        t0 = time.perf_counter()
+        dr.eval(mi.render(scene, integrator=integ, spp=spp, seed=1))
+        dr.sync_thread()
+        out[str(spp)] = {"wall_s": time.perf_counter() - t0,
+                         **({k: integ.stats[k] for k in stats}
+                            if job["params"]["type"] == "lightcuts" else {})}
+    return out, scene, integ
+
+
+def alternated(configs: dict, repeats: int, job_of, script: str, label: str) -> dict:
+    """Each configuration's child results over ``repeats`` rounds, the configurations in
+    turn and the order reversed every other round (drifts of a noisy machine hit them
+    alike): {config: [result per round]}; ``job_of(config)`` is its child's job."""
+    runs = {c: [] for c in configs}
+    for r in range(repeats):
+        for c in (list(configs) if r % 2 == 0 else list(configs)[::-1]):
+            runs[c].append(spawn(job_of(c), script=script))
+            print(f"  {label} round {r} {c}: " + ", ".join(
+                f"{s} spp {v['wall_s']:.3f} s" for s, v in runs[c][-1].items()), flush=True)
+    return runs
+
+
 def image_diff(a_path: str, b_path: str) -> tuple[float, float]:
     """(mean, largest) relative difference of image a against b (per pixel, RGB summed;
     pixels below 1e-3 of the mean are compared against that floor)."""

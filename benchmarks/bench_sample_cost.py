@@ -27,7 +27,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_engine import ROOT, checkout, import_checkout, spawn  # noqa: E402  (the harness)
+from bench_engine import ROOT, alternated, checkout, timed_renders  # noqa: E402  (the harness)
 
 #: scene -> VPL parameters of the stochastic renders (the scenes' intended counts)
 VPLS = {"room": {"area_vpls": 1024, "indirect_vpls": 32000, "indirect_depth": 1},
@@ -39,30 +39,12 @@ SPP = {"lightcuts": (2, 4, 8), "path": (16, 64)}
 
 def child(job: dict) -> dict:
     """Renders of one integrator at each spp of ``job['spps']`` after a warm-up."""
-    import_checkout(job["tree"])
-    import mitsuba as mi
     import drjit as dr
+    import mitsuba as mi
     import time
-    from lab import ensure_scene   # (this script's folder: benchmarks/)
-    from lightcuts_mi.scene_io import load_scene
 
-    ensure_scene(job["scene"])
-    scene = load_scene(job["scene"], res=tuple(job["res"]))
-    integ = mi.load_dict(job["params"])
-    mi.render(scene, integrator=integ, spp=1, seed=0)      # warm-up: kernel compilation
-    out = {}
-    for spp in job["spps"]:
-        dr.sync_thread()
-        t0 = time.perf_counter()
-        img = mi.render(scene, integrator=integ, spp=spp, seed=1)
-        dr.eval(img)
-        dr.sync_thread()
-        row = {"wall_s": time.perf_counter() - t0}
-        if job["params"]["type"] == "lightcuts":
-            s = integ.stats
-            row.update({k: s[k] for k in ("avg_cut_size", "shading_points", "time_vpls_s",
-                                          "time_prepare_s", "time_camera_s", "time_shading_s")})
-        out[str(spp)] = row
+    out, scene, _ = timed_renders(job, ("avg_cut_size", "shading_points", "time_vpls_s",
+                                        "time_prepare_s", "time_camera_s", "time_shading_s"))
     if job["params"]["type"] == "lightcuts":
         # the set-up share of a 4-spp render by a new integrator (which reads the scene's
         # emitters and materials again, once)
@@ -106,17 +88,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
                    for t in trees}
         configs["path"] = (trees["new"], {"type": "path", "max_depth": depth,
                                           "hide_emitters": True}, SPP["path"])
-        runs = {c: [] for c in configs}
-        for r in range(args.repeats):
-            names = list(configs) if r % 2 == 0 else list(configs)[::-1]
-            for c in names:
-                tree, params, spps = configs[c]
-                runs[c].append(spawn({"tree": tree, "scene": os.path.join(ROOT, "scenes",
-                                                                          name + ".xml"),
-                                      "res": wh, "params": params, "spps": list(spps)},
-                                     script=os.path.abspath(__file__)))
-                print(f"  {spec} round {r} {c}: " + ", ".join(
-                    f"{s} spp {v['wall_s']:.3f} s" for s, v in runs[c][-1].items()), flush=True)
+        runs = alternated(configs, args.repeats, lambda c: {
+            "tree": configs[c][0], "scene": os.path.join(ROOT, "scenes", name + ".xml"),
+            "res": wh, "params": configs[c][1], "spps": list(configs[c][2])},
+            os.path.abspath(__file__), spec)
         med = lambda c, spp, k="wall_s": statistics.median(x[str(spp)][k] for x in runs[c])  # noqa: E731
         px = wh[0] * wh[1]
         t_path = (med("path", 64) - med("path", 16)) / (48 * px)

@@ -272,36 +272,28 @@ class CutSearch:
         """:meth:`bound` of entries whose point data ``pd`` is their own
         (:meth:`entry_data`, or a path vertex's :meth:`point_data_at`); ``adjust(x, bmin,
         bmax, g_up)``: a policy's geometric bound."""
-        x, bmin, bmax, axis, cos_half, clamp = self.node_data_at(tree, pd, node)
+        x, bmin, bmax, axis, cos_half, clamp = self.node_data(tree, pd, node)
         g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
         if adjust is not None:
             g_up = adjust(x, bmin, bmax, g_up)
-        m_up = self.m_up_at(tree, pd, x, bmin, bmax)
+        m_up = self.m_up(tree, pd, x, bmin, bmax)
         I = dr.gather(mi.Color3f, tree.intensity, node)
         leaf = node < tree.n_lights
         err = dr.select(leaf | ~(mean_rgb(I) > 0), 0.0, mean_rgb(mi.Color3f(m_up) * I) * g_up)
         return dr.select(dr.isnan(err), dr.inf, err)
 
     @staticmethod
-    def node_data(tree: DeviceTree, pdata: dict, point, node) -> tuple:
-        """The point's position and the node's box, cone and clamp, per entry."""
-        return CutSearch.node_data_at(tree, {"x": dr.gather(mi.Point3f, pdata["x"], point)},
-                                      node)
-
-    @staticmethod
-    def node_data_at(tree: DeviceTree, pd: dict, node) -> tuple:
-        """:meth:`node_data` of entries with their own point data ``pd``."""
+    def node_data(tree: DeviceTree, pd: dict, node) -> tuple:
+        """The point's position and the node's box, cone and clamp, per entry (``pd``: the
+        entries' own point data, :meth:`entry_data` or :meth:`point_data_at`)."""
         return (mi.Point3f(pd["x"]),
                 dr.gather(mi.Vector3f, tree.bmin, node), dr.gather(mi.Vector3f, tree.bmax, node),
                 dr.gather(mi.Vector3f, tree.axis, node), dr.gather(mi.Float, tree.cos_half, node),
                 dr.gather(mi.Float, tree.clamp, node))
 
-    def m_up(self, tree: DeviceTree, pdata: dict, point, x, bmin, bmax) -> "mi.Color3f":
-        """``M_up``: the material bound over the node's box of directions at the point."""
-        return self.m_up_at(tree, self.entry_data(pdata, point), x, bmin, bmax)
-
-    def m_up_at(self, tree: DeviceTree, pd: dict, x, bmin, bmax) -> "mi.Color3f":
-        """:meth:`m_up` of entries with their own point data ``pd``."""
+    def m_up(self, tree: DeviceTree, pd: dict, x, bmin, bmax) -> "mi.Color3f":
+        """``M_up``: the material bound over the node's box of directions at the entries'
+        points (``pd``: their own point data)."""
         if tree.kind == "directional":
             rmin, rmax = bmin, bmax
         else:

@@ -40,8 +40,8 @@ from .cutsearch import heap_push, heap_replace_top, loop_work_units
 from .shading import CameraPass, camera_rays, light_terms_at, skip_area_emitters
 from .stochastic import NO_LEAF, LightSampler, mis_weight
 
-#: the lane's hash key terms: per path vertex, per cut slot, per descent level
-DEPTH_MIX, SLOT_MIX, LEVEL_MIX = 0xC2B2AE35, 0x68E31DA4, 0x632BE5AB
+#: the lane's hash key term per cut slot (per vertex and level: LightSampler's)
+SLOT_MIX = 0x68E31DA4
 
 
 class PathLoop:
@@ -136,7 +136,7 @@ class PathLoop:
         lit = active if self.max_depth < 0 else active & (depth + 1 < self.max_depth)
         smooth = lit & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
         pd = self.search.point_data_at(si)
-        vkey = key + depth * DEPTH_MIX
+        vkey = key + depth * LightSampler.DEPTH_MIX
         refine = smooth & cam
         size, heap, slots = self._cut(c, pd, si, bsdf, smooth, refine, heap, slots)
         Ln, r = self._lights(c, pd, si, bsdf, size, slots, smooth, lane, vkey)
@@ -275,7 +275,7 @@ class PathLoop:
 
             def dbody(level, cur, pdf):
                 go = m & (cur >= n_l)
-                u = mi.sample_tea_float32(seed, vkey + level * LEVEL_MIX)
+                u = mi.sample_tea_float32(seed, vkey + level * LightSampler.LEVEL_MIX)
                 for ki, tree in enumerate(trees):
                     mk = go & (kind == ki)
                     nxt, p = ls.descent_step(tree, pd, cur, u, None, mk)

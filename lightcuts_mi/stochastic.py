@@ -192,6 +192,8 @@ class LightSampler:
     PASS_MIX = 0x85EBCA6B
     #: the key's term per path vertex (indirect paths)
     DEPTH_MIX = 0xC2B2AE35
+    #: the key's term per level of a descent
+    LEVEL_MIX = 0x632BE5AB
 
     def estimate(self, pts: ShadingPoints, cuts: dict, key: tuple) -> tuple:
         """``cuts``: kind -> (point, node) entries (each point's cut); ``key``: (the
@@ -484,20 +486,16 @@ class LightSampler:
         # (a BSDF direction's shadow ray re-tests the segment its intersection found clear)
         return M * Le / (p_w * p_light), si.spawn_ray_to(ds.p), active
 
-    def importance(self, tree, pdata: dict, point, node) -> "mi.Float":
-        """Importance of the entries (point, node) for sampling a light below a node
+    def importance(self, tree, pd: dict, node) -> "mi.Float":
+        """Importance of the entries (their point data ``pd``: :meth:`CutSearch.entry_data`,
+        or a path vertex's ``point_data_at``; ``node``) for sampling a light below a node
         (stochastic lightcuts): ``M_up I G_w``, with ``G_w`` the geometric bound with the
         distance to the box's centre clamped below by half its diagonal (pbrt-v4's
         ``LightBounds::Importance``: a point inside or near the box gets no infinite
         weight), times the cone cosine bound for oriented lights, and the node's clamp.
         It is > 0 wherever a light of the node can contribute (M_up and the cosine
         bounds dominate the exact terms); where the material has no bound, ``I G_w``."""
-        return self.importance_at(tree, self.search.entry_data(pdata, point), node)
-
-    def importance_at(self, tree, pd: dict, node) -> "mi.Float":
-        """:meth:`importance` of entries with their own point data ``pd``
-        (:meth:`CutSearch.entry_data`, or a path vertex's ``point_data_at``)."""
-        x, bmin, bmax, axis, cos_half, clamp = self.search.node_data_at(tree, pd, node)
+        x, bmin, bmax, axis, cos_half, clamp = self.search.node_data(tree, pd, node)
         if tree.kind == "directional":
             g = mi.Float(1.0)
         else:
@@ -510,7 +508,7 @@ class LightSampler:
                 g *= cos_cone_box(box_cos_bound(xv - bmax, xv - bmin, axis), cos_half)
             g = dr.minimum(g, clamp)
         I = dr.gather(mi.Color3f, tree.intensity, node)
-        m = mean_rgb(self.search.m_up_at(tree, pd, x, bmin, bmax) * I)
+        m = mean_rgb(self.search.m_up(tree, pd, x, bmin, bmax) * I)
         m = dr.select(dr.isfinite(m), m, mean_rgb(I))
         return dr.select(dr.isfinite(g), m * g, 0.0)
 
@@ -521,8 +519,8 @@ class LightSampler:
         probability of that choice."""
         left = dr.gather(mi.UInt32, tree.left, at, active)
         right = dr.gather(mi.UInt32, tree.right, at, active)
-        wl = self.importance_at(tree, pd, left)
-        wr = self.importance_at(tree, pd, right)
+        wl = self.importance(tree, pd, left)
+        wr = self.importance(tree, pd, right)
         # both 0: neither child can contribute, either will do
         pl = dr.select(wl + wr > 0, wl / (wl + wr), 0.5)
         go_left = (u < pl) if pre_target is None else tree.holds(left, pre_target, active)
@@ -550,7 +548,7 @@ class LightSampler:
             if target is None:
                 u = mi.sample_tea_float32(dr.gather(mi.UInt32, seed, idx),
                                           dr.gather(mi.UInt32, key, idx) +
-                                          dr.opaque(mi.UInt32, (level * 0x632BE5AB) & 0xFFFFFFFF))
+                                          dr.opaque(mi.UInt32, (level * self.LEVEL_MIX) & 0xFFFFFFFF))
             else:
                 pre = dr.gather(mi.UInt32, pre_t, idx)
             nxt, p = self.descent_step(tree, self.search.entry_data(pdata, pt), at, u, pre)

@@ -71,6 +71,15 @@ SCENE_VPLS = {
 }
 
 
+def mean_and_error(a, b) -> tuple[float, float]:
+    """The mean of two renders' image means (``a``, ``b``: the same pixels of each) and its
+    standard error, from the pixels' spread between the renders: each pixel's variance is
+    half its squared difference."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    se_one = np.sqrt(np.sum((a - b) ** 2 / 2.0)) / a.size
+    return float(0.5 * (a.mean() + b.mean())), float(se_one / np.sqrt(2.0))
+
+
 def compiled_kernels(integ, scene, seed: int, spp: int = 1) -> list[int]:
     """Operation counts of the JIT kernels new to this process (compiled, or loaded from
     the disk cache) while rendering; kernels over 1 or 2 lanes are left out (Dr.Jit

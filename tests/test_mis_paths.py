@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import lightcuts_scenes
-from conftest import SCENES
+from conftest import SCENES, mean_and_error
 from lightcuts_mi.metrics import compare
 from lightcuts_mi.reference import emitter_pixels, render_reference
 from lightcuts_mi.scene_io import load_scene
@@ -95,16 +95,9 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
     imgs = [np.array(integ.render(scene, seed=s, spp=spp)) for s in range(2)]
     outs = [compare(i, ref, mask=keep, with_flip=False) for i in imgs]
     both = compare(0.5 * (imgs[0] + imgs[1]), ref, mask=keep, with_flip=False)
-    both["mean_se"] = _mean_error(imgs, keep)
+    m, se = mean_and_error(*(np.asarray(i)[..., :3][keep] for i in imgs))
+    both["mean_se"] = se / max(m, 1e-12)   # (relative, as mean_bias)
     return outs, both, integ
-
-
-def _mean_error(imgs, keep) -> float:
-    """The relative standard error of the two renders' mean image mean (over the pixels
-    ``keep``), from the pixels' spread between the two renders."""
-    a, b = (np.asarray(i)[..., :3][keep] for i in imgs)
-    se_one = np.sqrt(np.sum((a - b) ** 2 / 2.0)) / a.size
-    return float(se_one / np.sqrt(2.0) / max(0.5 * (a.mean() + b.mean()), 1e-12))
 
 
 @pytest.mark.parametrize("name, params, depth", [
@@ -124,7 +117,9 @@ def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
     # the two seeds' mean within 1%, or within 4 of its standard errors where the image
     # is noisier (measured: glossy_delta 1-1.6% per seed at 32 spp; the bulbs' chrome and
     # glossy lobes -2.2% to +3.1% per seed, both engines). The standard error is the
-    # pixels' own: each pixel's variance is half its squared difference between the seeds
+    # pixels' own (conftest.mean_and_error); the film's filter spreads a sample over
+    # neighbouring pixels, so it is ~1.5x below the seeds' spread (measured on the bulbs
+    # over 8 seeds: 0.5-0.74% against 0.92-1.09%): 4 of it are ~2.6 true errors
     b = [o["mean_bias"] for o in outs]
     se = both["mean_se"]
     assert abs(both["mean_bias"]) < max(0.01, 4 * se), (name, depth, b, se)

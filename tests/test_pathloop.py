@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import lightcuts_scenes
-from conftest import SCENES, VARIANT, compiled_kernels
+from conftest import SCENES, VARIANT, compiled_kernels, mean_and_error
 from lightcuts_mi.scene_io import load_scene
 
 #: scene -> parameters (the bulbs: emitters hidden, their direct light and one bounce)
@@ -17,20 +17,13 @@ CASES = {"cbox_area": {}, "env_spheres": {}, "glossy_delta": {"max_depth": 3},
          "bulbs": {"hide_emitters": True, "max_depth": 3}, "room": {"max_depth": 3}}
 
 
-def _mean_and_error(images: list) -> tuple:
-    """The mean of the renders' image means and its standard error, from the pixels'
-    spread between two renders (each pixel's variance is half its squared difference)."""
-    a, b = images
-    n = a.size
-    se_one = np.sqrt(np.sum((a - b) ** 2 / 2.0)) / n
-    return float(np.mean([a.mean(), b.mean()])), float(se_one / np.sqrt(2.0))
-
-
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_loop_and_wavefront_give_one_image_mean(name):
     """Both engines are unbiased estimates of the same image (the loop follows one BSDF
     direction per vertex where the wavefront splits delta and smooth lobes): their image
-    means agree within 5 standard errors (plus 0.3%), the same seeds on each side."""
+    means agree within 5 standard errors (plus 0.3%), the same seeds on each side. (The
+    pixels' standard error, conftest.mean_and_error, is ~1.5x below the seeds' spread: the
+    film's filter correlates neighbouring pixels; 5 of it are ~3.3 true errors.)"""
     path = os.path.join(SCENES, name + ".xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(32, 24))
@@ -40,7 +33,7 @@ def test_loop_and_wavefront_give_one_image_mean(name):
                               "stochastic_engine": engine, **CASES[name]})
         images = [np.array(integ.render(scene, seed=s, spp=16))[..., :3] for s in (0, 1)]
         assert integ.stats["stochastic_engine"] == engine
-        stats[engine] = _mean_and_error(images)
+        stats[engine] = mean_and_error(*images)
     (ml, el), (mw, ew) = stats["loop"], stats["wavefront"]
     print(name, stats)
     assert abs(ml - mw) <= 5 * np.hypot(el, ew) + 0.003 * mw, (name, stats)
@@ -82,4 +75,4 @@ def test_loop_kernels_are_compiled_once_for_every_spp():
         compiled_kernels(integ, scene, seed)
     later = [compiled_kernels(integ, scene, seed, spp) for seed, spp in ((5, 2), (9, 3))]
     assert integ.stats["stochastic_engine"] == "loop"
-    assert all(len(c) <= 1 for c in later), later
+    assert all(not c for c in later), later   # (measured: none)
