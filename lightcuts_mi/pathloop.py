@@ -21,7 +21,8 @@ camera sample, and one iteration is one path vertex:
    of its leaf: the cut node that holds it, then the descent toward it, in the loop);
 4. *the next vertex*: the hit, with Russian roulette as ``path``'s from ``rr_depth``;
    with ``indirect="vpls"`` only a delta bounce from a camera vertex goes on (up to
-   ``max_delta_depth``), as the camera pass's chains.
+   ``max_delta_depth``), as the camera pass's chains. A near mirror at a camera vertex
+   (``near_mirror_alpha``) is a delta one: no lights, its BSDF sample counted whole.
 
 So a camera sample is one path (``path``'s one BSDF sample per vertex) where the wavefront
 splits a vertex with delta and smooth lobes into a shading point and a delta chain; both
@@ -50,7 +51,7 @@ class PathLoop:
 
     def __init__(self, sampler: LightSampler, cut_size: int, error_threshold: float,
                  max_depth: int, max_delta_depth: int, hide_emitters: bool, paths: bool,
-                 rr_depth: int):
+                 rr_depth: int, mirror=None):
         if len(sampler.search.trees) > 4:
             raise ValueError("the path loop: at most 4 light kinds")
         self.ls = sampler
@@ -65,6 +66,7 @@ class PathLoop:
         self.hide_emitters = bool(hide_emitters)
         self.paths = bool(paths)              #: indirect="paths": every vertex goes on
         self.rr_depth = int(rr_depth)
+        self.mirror = mirror                  #: the near mirrors' mask (camera_pass's)
 
     # ------------------------------------------------------------------ the render
     def render(self, sensor: "mi.Sensor", seed: int, spp: int, tile=None,
@@ -135,6 +137,10 @@ class PathLoop:
         # a vertex is lit (lights and a BSDF direction) if the next depth is a path's
         lit = active if self.max_depth < 0 else active & (depth + 1 < self.max_depth)
         smooth = lit & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+        near = mi.Bool(False)
+        if self.mirror is not None:   # (followed from the camera like a delta lobe)
+            near = self.mirror(si, smooth & cam)
+            smooth &= ~near
         pd = self.search.point_data_at(si)
         vkey = key + depth * LightSampler.DEPTH_MIX
         refine = smooth & cam
@@ -155,7 +161,7 @@ class PathLoop:
         go = lit & (bs.pdf > 0) & (dr.max(w) > 0)
         hit = scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)), go)
         rays += mi.UInt32(go)
-        delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+        delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta) | near
         eid, Le, p_e = ls.hit_emission(si, hit, go)
         lit_e = go & (eid > 0) & (dr.max(Le) > 0)
         wb = dr.select(delta, 1.0, 0.0)

@@ -7,7 +7,10 @@ The camera pass traces ``spp`` jittered primary rays per pixel. At each hit:
 * if the BSDF has a non-delta component, the hit becomes a *shading point*, lit by the VPLs
   (``bsdf.eval`` ignores delta lobes, so only the non-delta part is lit);
 * if it has a delta component (mirror, glass, the coat of ``plastic``), the path is *split*:
-  a delta-only BSDF sample continues the ray, up to ``max_delta_depth`` delta bounces.
+  a delta-only BSDF sample continues the ray, up to ``max_delta_depth`` delta bounces;
+* a *near mirror* (only microfacet lobes no rougher than ``near_mirror_alpha``) is not lit:
+  its BSDF sample continues the ray as a delta one does (lights sampled as points would
+  light its narrow lobe as a starfield).
 
 So a smooth plastic is its lit diffuse base plus its mirror reflection, and a chain of
 mirrors and glass ends at the first non-delta surface, as in a path tracer restricted to
@@ -256,7 +259,7 @@ def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, til
 
 def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                 max_delta_depth: int, emitters: bool = True, max_depth: int = -1,
-                tile=None, first_pass: int = 0) -> CameraPass:
+                tile=None, first_pass: int = 0, mirror=None) -> CameraPass:
     """Trace primary rays (and delta chains) and collect the shading points: one sample per
     pixel of each of the passes ``first_pass ... first_pass + spp - 1``, drawn by
     :class:`CameraRandom` (a function of ``seed``, the pass and the pixel).
@@ -268,7 +271,9 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     and the hit becomes a shading point (lit) if k + 1 < max_depth. ``tile``: ``(x, y,
     width, height)``, a window of the film's crop window to trace alone (pixel indices
     are the tile's, positions the crop window's, as a whole frame's samples, bit for bit;
-    the sums have a border of :meth:`Splat.reach`)."""
+    the sums have a border of :meth:`Splat.reach`). ``mirror``: ``mask(si, active)`` of
+    the near mirrors (:func:`~lightcuts_mi.bounds.near_mirror`), followed like delta lobes
+    (every lobe sampled, with its weight) and not lit."""
     cr = camera_rays(scene, sensor, seed, spp, tile, first_pass)
     ray, throughput, pos, pixel, sampler, splat = (cr.ray, cr.throughput, cr.pos, cr.pixel,
                                                    cr.sampler, cr.splat)
@@ -301,7 +306,12 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         if depth == 0:
             seen = valid | (emitters and scene.environment() is not None)
             splat.add(alpha, 1, [mi.Float(1.0)], pos, seen)
+        follow = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)
         lit = valid & mi.has_flag(flags, mi.BSDFFlags.Smooth)
+        if mirror is not None:
+            near = mirror(si, lit)
+            lit &= ~near
+            follow |= near
         sel = dr.compress(lit) if max_depth < 0 or depth + 1 < max_depth else \
             dr.zeros(mi.UInt32, 0)
         if dr.width(sel) > 0:
@@ -312,10 +322,14 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                                         sample=dr.gather(mi.UInt32, cr.sample, sel),
                                         pos=dr.gather(mi.Point2f, pos, sel), depth=depth,
                                         film_pixel=dr.gather(mi.UInt32, cr.film_pixel, sel)))
-        active = valid & mi.has_flag(flags, mi.BSDFFlags.Delta)
+        active = follow
         if depth == max_delta_depth or not dr.any(active) or depth + 1 == max_depth:
             break
-        bs, bw = bsdf.sample(ctx_delta, si, sampler.next_1d(active), sampler.next_2d(active), active)
+        u1, u2 = sampler.next_1d(active), sampler.next_2d(active)
+        bs, bw = bsdf.sample(ctx_delta, si, u1, u2, active)
+        if mirror is not None:   # (a near mirror: all its lobes)
+            bs_m, bw_m = bsdf.sample(mi.BSDFContext(), si, u1, u2, active & near)
+            bs, bw = dr.select(near, bs_m, bs), dr.select(near, bw_m, bw)
         throughput *= mi.Color3f(bw)
         active &= dr.max(throughput) > 0
         ray = si.spawn_ray(si.to_world(bs.wo))

@@ -22,11 +22,11 @@ The bounds, by idea:
 """
 from .geometric import box_cos_bound, cos_cone_box, dist2_to_box, g_upper
 from .material_bounds import (PointMaterial, PointMaterialExt, PointMaterialPr, has_glossy,
-                              m_upper, point_material)
+                              m_upper, near_mirror, point_material)
 from .materials import MaterialTable, build_material_table
 
 __all__ = [
     "box_cos_bound", "cos_cone_box", "dist2_to_box", "g_upper", "MaterialTable",
     "build_material_table", "PointMaterial", "PointMaterialExt", "PointMaterialPr",
-    "point_material", "has_glossy", "m_upper",
+    "point_material", "near_mirror", "has_glossy", "m_upper",
 ]

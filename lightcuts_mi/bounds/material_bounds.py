@@ -419,16 +419,32 @@ def _principled_point(bsdf, thin: bool, side: str, si, wi, iso, m) -> dict:
     return out, unb
 
 
-def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
-                   active: Any = True) -> PointMaterial:
-    """Bound coefficients for each shading point (one diffuse-lobe BSDF call + gathers)."""
-    active = mi.Bool(active) & si.is_valid()
+def table_row(table: MaterialTable, si: mi.SurfaceInteraction3f) -> tuple:
+    """The table row of each point's BSDF and side, and whether ``wi`` is below it."""
     bid = dr.reinterpret_array(mi.UInt32, si.bsdf())
     nlut = dr.width(table.lut)
     ent = dr.gather(mi.UInt32, table.lut, dr.minimum(bid, nlut - 1))
     ent = dr.select(bid >= nlut, 1, ent)
     back = si.wi.z < 0
-    row = ent * 2 + dr.select(back, 1, 0)
+    return ent * 2 + dr.select(back, 1, 0), back
+
+
+def near_mirror(table: MaterialTable, si: mi.SurfaceInteraction3f, alpha: Any,
+                active: Any = True) -> mi.Bool:
+    """The points whose BSDF side is only microfacet lobes no rougher than ``alpha``: a
+    rough mirror or glass whose lobe is narrower than lights sampled as points can light
+    well (Mitsuba scenes write a mirror as ``roughconductor`` with ``alpha`` 0.001). The
+    camera follows them like delta lobes."""
+    active = mi.Bool(active) & si.is_valid()
+    row, _ = table_row(table, si)
+    return active & (dr.gather(mi.Float, table.mirror_alpha, row, active) <= alpha)
+
+
+def point_material(table: MaterialTable, si: mi.SurfaceInteraction3f,
+                   active: Any = True) -> PointMaterial:
+    """Bound coefficients for each shading point (one diffuse-lobe BSDF call + gathers)."""
+    active = mi.Bool(active) & si.is_valid()
+    row, back = table_row(table, si)
     sign = dr.select(back, -1.0, 1.0)
 
     unb = dr.gather(mi.Bool, table.unbounded_row, row) & active

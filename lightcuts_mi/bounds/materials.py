@@ -122,6 +122,17 @@ class Lobe:
         return s[i] if i < len(s) else None
 
     @property
+    def mirror_alpha(self) -> float:
+        """The widest roughness of this side if it is only untextured microfacet lobes
+        (a rough mirror or glass: ``roughconductor``, ``roughdielectric``), else +inf."""
+        if (self.kind != "bounded" or self.has_diffuse or self.bump is not None
+                or self.principled is not None or not self.specs
+                or any(p.texture is not None for s in self.specs
+                       for p in (s.alpha_u, s.alpha_v))):
+            return math.inf
+        return max(max(float(s.alpha_u.const), float(s.alpha_v.const)) for s in self.specs)
+
+    @property
     def dist(self) -> int:
         s = self._slot(False, 0)
         return s.dist if (s is not None and self.kind == "bounded") else DIST_NONE
@@ -158,6 +169,10 @@ class MaterialTable:
     textured_slots: list = field(default_factory=list)   # (row, slot, Spec) textured
     bumps: list = field(default_factory=list)     # (row, BumpMap/NormalMap, mirrored)
     principled: list = field(default_factory=list)  # (row, bsdf, thin, side, weight bound)
+    #: per row, the widest roughness of a side made only of untextured microfacet lobes
+    #: (no diffuse part, bump or principled recipe), +inf otherwise: what
+    #: :func:`~lightcuts_mi.bounds.material_bounds.near_mirror` compares with its alpha
+    mirror_alpha: Any = None
 
 
 def _distribution(bsdf) -> int:
@@ -515,9 +530,11 @@ def build_material_table(scene: mi.Scene) -> MaterialTable:
         extended=extended,
         slots=[_slot_arrays(lobes, tr, i) for tr, i in _SLOT_SPEC[1:]] if extended else [],
         textured_slots=textured_slots, bumps=bumps, principled=principled,
+        mirror_alpha=mi.Float([lb.mirror_alpha for lb in lobes]),
     )
     dr.make_opaque(table.lut, table.has_diffuse, table.tau, table.dist, table.alpha_u,
-                   table.alpha_v, table.eta, table.spec, table.unbounded_row)
+                   table.alpha_v, table.eta, table.spec, table.unbounded_row,
+                   table.mirror_alpha)
     for s in table.slots:
         dr.make_opaque(*s.values())
     return table

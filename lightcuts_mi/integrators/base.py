@@ -18,6 +18,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .. import require_jit_variant
+from ..bounds import MaterialTable, build_material_table, near_mirror
 from ..props import Param, Schema
 from ..shading import ShadingPoints, accumulate, camera_pass
 from ..vpls import VPL_PARAMS, SceneEmitters, VPLOptions, VPLSet, generate_vpls
@@ -26,6 +27,12 @@ from ..vpls import VPL_PARAMS, SceneEmitters, VPLOptions, VPLSet, generate_vpls
 RENDER_PARAMS = Schema(
     Param("max_delta_depth", int, 6, "delta (mirror/glass) bounces followed from the camera "
           "to the first non-delta surface", minimum=0),
+    Param("near_mirror_alpha", float, 0.05, "a BSDF side made only of microfacet lobes no "
+          "rougher than this (``roughconductor``, ``roughdielectric``) is followed from the "
+          "camera like a delta lobe, with its BSDF sample's weight, instead of lit by the "
+          "lights: its reflected lobe (about 2 alpha radians wide) is narrower than the "
+          "spacing of an environment's VPLs; 0: never (point and spot lights' highlights "
+          "in such a mirror are lost when it is followed)", minimum=0.0),
     Param("hide_emitters", bool, False, "hide the emitters seen directly, as ``path``'s: "
           "camera rays go on through area emitters to the surfaces behind them, and the "
           "environment seen directly is left out (emitters seen in mirrors and through "
@@ -83,6 +90,8 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         self.max_delta_depth = self.params["max_delta_depth"]
         self.batch_size = self.params["batch_size"]
         self.hide_emitters = self.params["hide_emitters"]
+        self.near_mirror_alpha = self.params["near_mirror_alpha"]
+        self._materials = None     #: (id(scene), material table) of the last scene
         self.stats: dict = {}
         self._render_seed, self._pass = 0, 0   #: of the render (pass) being shaded
         #: the first pass of the camera group being shaded (its points' ``sample`` counts
@@ -320,12 +329,31 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         """The passes traced in one camera pass (memory-bound: ``CAMERA_SAMPLES``)."""
         return int(max(1, min(int(spp), self.CAMERA_SAMPLES // max(pixels, 1))))
 
+    def material_table(self, scene: "mi.Scene") -> MaterialTable:
+        """The scene's BSDFs classified (:func:`~lightcuts_mi.bounds.build_material_table`),
+        once per scene."""
+        if self._materials is None or self._materials[0] != id(scene):
+            self._materials = (id(scene), build_material_table(scene))
+        return self._materials[1]
+
+    def near_mirrors(self, scene: "mi.Scene"):
+        """``mask(si, active)``: the points the camera follows like delta lobes
+        (:func:`~lightcuts_mi.bounds.near_mirror`, ``near_mirror_alpha``); None when the
+        scene has none."""
+        table = self.material_table(scene)
+        alpha = self.near_mirror_alpha
+        if not any(lb.mirror_alpha <= alpha for lb in table.lobes):
+            return None
+        a = dr.opaque(mi.Float, alpha)
+        return lambda si, active=True: near_mirror(table, si, a, active)
+
     def trace_camera(self, scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                      tile, first_pass: int) -> "CameraPass":
         """The camera pass of ``spp`` passes from ``first_pass``: its shading points and the
         emitted light it sees (:func:`~lightcuts_mi.shading.camera_pass`)."""
         return camera_pass(scene, sensor, seed, spp, self.max_delta_depth,
-                           not self.hide_emitters, self.max_depth, tile, first_pass=first_pass)
+                           not self.hide_emitters, self.max_depth, tile, first_pass=first_pass,
+                           mirror=self.near_mirrors(scene))
 
     def check_tiles(self) -> None:
         """Raise ValueError unless a frame split into tiles is this integrator's frame: a

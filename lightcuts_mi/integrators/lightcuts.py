@@ -31,7 +31,6 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..bounds import build_material_table
 from .. import coherence
 from ..coherence import ImageCoherenceOptions, SpatialOptions
 from ..coherence.base import PassContext
@@ -192,7 +191,6 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.image_options = ImageCoherenceOptions.from_values(v)
         self.trees: dict = {}
         self.standins: dict = {}   #: kind -> each light's share of the emitter it stands for
-        self._materials = None     #: (id(scene), material table) of the last scene
         self.near_mis = False     #: some emitter leaf's emitter is sampled by area
         #: kind -> UInt32 table, emitter id -> the tree light that stands for it (mis)
         self.leaf_of_emitter: dict = {}
@@ -227,9 +225,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
             self.trees[kind] = DeviceTree.from_host(tree, lights)
         self.pass_independent = not self.vpl_options.fresh_vpls or all(
             self._seedless(scene, k, t.lights) for k, t in self.trees.items())
-        if self._materials is None or self._materials[0] != id(scene):   # once per scene
-            self._materials = (id(scene), build_material_table(scene))
-        self.materials = self._materials[1]
+        self.materials = self.material_table(scene)
 
     def share_vpls(self, other) -> None:
         """Use ``other``'s VPLs, and its light trees and material table if it is a
@@ -301,7 +297,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
                            spec.cut_cap(self.params), self.error_bound, visibility=False)
         loop = PathLoop(spec.light_sampler(search, scene, self), self.cut_size,
                         self.error_threshold, self.max_depth, self.max_delta_depth,
-                        self.hide_emitters, self.indirect == "paths", self.rr_depth)
+                        self.hide_emitters, self.indirect == "paths", self.rr_depth,
+                        self.near_mirrors(scene))
         cam, stats = loop.render(sensor, seed, spp, tile, first_pass)
         cam.shaded = stats["camera_vertices"]
         self._loop_stats.append(stats)
