@@ -11,7 +11,7 @@ written on demand, as binary PLY, into ``scenes/generated/`` (not committed) by
     scene = mi.load_file("scenes/room.xml")
 
 or ``python scenes/make_scenes.py`` (``--force`` rewrites them). Anything that loads
-``room.xml``/``hall.xml``/``bulbs.xml``/``bulbs_mesh.xml`` calls :func:`ensure` (or
+``room.xml``/``hall.xml``/``bulbs*.xml`` calls :func:`ensure` (or
 :func:`ensure_for` with the XML's path) first; :func:`lightcuts_mi.scene_io.load_scene`
 does not.
 
@@ -24,7 +24,7 @@ module      triangles    what
 ``bulbs``   68K / 244K   ``bulbs.xml``: a night street lit by 2,194 bulbs, each its own
                          sphere emitter (``generated/bulbs_lights.xml``:
                          :data:`SCENE_FILES`); ``bulbs_mesh.xml``: all bulbs in one mesh
-                         emitter
+                         emitter; ``bulbs_panels.xml``: the bulbs and four big panels
 ``lights``  (none)       ``lights_{disk,cylinder,sphere}.xml``: analytic shapes only, no
                          PLY; :func:`~lightcuts_scenes.lights.lights_xml` writes them
 ==========  ===========  ===============================================================

@@ -3,7 +3,9 @@ windows, a theatre with a marquee and a sign, awnings, cars, lamp posts, benches
 road (68K triangles), lit by 2,194 bulbs on festoon strings and the marquee.
 ``bulbs.xml``: each bulb its own sphere emitter (the generated fragment
 ``generated/bulbs_lights.xml``); ``bulbs_mesh.xml`` (244K triangles): the same street, all
-bulbs in one mesh emitter. :func:`bulbs_xml` writes both XML files."""
+bulbs in one mesh emitter; ``bulbs_panels.xml``: bulbs.xml with a few big panel emitters
+among the bulbs (:data:`STREET_PANELS`, mixed emitter sizes). :func:`bulbs_xml` writes the
+XML files."""
 from __future__ import annotations
 
 import math
@@ -37,6 +39,17 @@ BULB_COLOURS = ((1.0, 0.03, 0.02), (0.05, 1.0, 0.08), (0.06, 0.15, 1.0), (1.0, 0
                 (1.0, 0.04, 0.6))
 #: icosphere subdivision of a bulb in bulbs_mesh.xml (80 triangles)
 BULB_ICO_LEVEL = 1
+#: bulbs_panels.xml's big emitters among the bulbs: (name, centre, outward normal, half
+#: sizes along the panel's two axes, RGB radiance): the marquee's lit ceiling, two
+#: billboards on the left facades, a screen on the building closing the street
+STREET_PANELS = (
+    ("marquee", (0.5 * (MARQUEE[0] + MARQUEE[1]), MARQUEE[2] - 0.005, 0.5 * (MARQUEE[4] + MARQUEE[5])),
+     (0, -1, 0), (0.5 * (MARQUEE[1] - MARQUEE[0]) - 0.02, 0.5 * (MARQUEE[5] - MARQUEE[4]) - 0.02),
+     (12.0, 10.5, 8.0)),
+    ("billboard_near", (-STREET_FACADE + 0.2, 7.1, -10.0), (1, 0, 0), (2.0, 0.8), (13.0, 18.0, 25.0)),
+    ("billboard_far", (-STREET_FACADE + 0.2, 7.1, -28.0), (1, 0, 0), (2.0, 0.8), (25.0, 12.0, 20.0)),
+    ("screen", (0.0, 5.2, STREET_END + 0.05), (0, 0, 1), (3.0, 1.2), (15.0, 7.5, 3.0)),
+)
 
 
 def _festoon_sign_z() -> float:
@@ -270,6 +283,36 @@ def bulbs_lights_xml() -> str:
     return "\n".join(lines) + "\n"
 
 
+def panel_to_world(centre, normal, half) -> np.ndarray:
+    """The 4x4 ``to_world`` of Mitsuba's ``rectangle`` ([-1, 1]^2 in z = 0, normal +z) that
+    makes it a panel: ``half`` sizes along two axes orthogonal to ``normal``."""
+    n = np.asarray(normal, np.float64)
+    u = np.cross([0.0, 1.0, 0.0] if abs(n[1]) < 0.9 else [1.0, 0.0, 0.0], n)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = u * half[0], v * half[1], n, centre
+    return m
+
+
+def panels_power() -> np.ndarray:
+    """The panels' total emitted power, RGB (pi L area, one-sided)."""
+    return sum(np.pi * 4 * h[0] * h[1] * np.asarray(L) for _, _, _, h, L in STREET_PANELS)
+
+
+def _panels_xml() -> list[str]:
+    lines = []
+    for name, c, n, h, L in STREET_PANELS:
+        m = panel_to_world(c, n, h)
+        lines += [f'    <shape type="rectangle" id="panel_{name}">',
+                  '        <transform name="to_world"><matrix value="'
+                  + " ".join(fmt(x) for x in m.ravel()) + '"/></transform>',
+                  '        <ref id="bulb"/>',
+                  f'        <emitter type="area"><rgb name="radiance" value="{", ".join(fmt(x) for x in L)}"/></emitter>',
+                  "    </shape>"]
+    return lines
+
+
 def _rough(kind: str, alpha: float, **more) -> tuple:
     return (kind, [("string", "distribution", "ggx"), ("float", "alpha", f"{alpha:.6g}")]
             + [(t, n, v) for n, (t, v) in more.items()])
@@ -316,8 +359,8 @@ def bulbs_xml(name: str) -> str:
     """The text of ``scenes/bulbs.xml`` (``name="bulbs"``: every bulb its own sphere
     emitter, in the generated fragment generated/bulbs_lights.xml) or
     ``scenes/bulbs_mesh.xml`` (``"bulbs_mesh"``: all bulbs in one mesh emitter)."""
-    if name not in ("bulbs", "bulbs_mesh"):
-        raise ValueError(f"unknown bulbs scene {name!r}; known: bulbs, bulbs_mesh")
+    if name not in ("bulbs", "bulbs_mesh", "bulbs_panels"):
+        raise ValueError(f"unknown bulbs scene {name!r}; known: bulbs, bulbs_mesh, bulbs_panels")
     b = street_bulbs()
     n, nf = len(b["center"]), int(b["festoon"].sum())
     street = street_meshes()
@@ -342,6 +385,16 @@ def bulbs_xml(name: str) -> str:
                 f"{tri:,} triangles in generated/bulbs_*.ply. ")
         vpl = (f"Intended VPLs: area_vpls={BULB_VPLS} (VPLs per area emitter: "
                f"{n:,} x {BULB_VPLS} = {n * BULB_VPLS:,} direct).")
+    elif name == "bulbs_panels":
+        pp = panels_power()
+        head = ("Many-emitter night street of mixed emitter sizes: the scene of bulbs.xml, "
+                + street_text + f"Among the bulbs, {len(STREET_PANELS)} big panels (rectangle "
+                "area emitters, one-sided): the marquee's lit ceiling, two billboards on the "
+                "left facades and a screen on the building closing the street, emitting "
+                f"{', '.join(fmt(p) for p in pp)} RGB together. It loads bulbs.xml's files "
+                "(generated/bulbs_*.ply and the fragment generated/bulbs_lights.xml). ")
+        vpl = (f"Intended VPLs: area_vpls={BULB_VPLS} per area emitter (the panels' light is "
+               "then coarse: their emitter leaves or more VPLs sample it).")
     else:
         head = ("Many-emitter night street, one mesh emitter: the scene of bulbs.xml, " + street_text
                 + f"Here all bulbs are ONE mesh (icospheres of {lamps // n} triangles, each of "
@@ -379,11 +432,14 @@ def bulbs_xml(name: str) -> str:
     ]
     lines += [x for g in street for x in _bsdf_xml(g)]
     lines += ['    <bsdf type="diffuse" id="bulb"><rgb name="reflectance" value="0, 0, 0"/></bsdf>', ""]
-    lines += [f'    <shape type="ply"><string name="filename" value="generated/{name}_{g}.ply"/>'
+    files = "bulbs" if name == "bulbs_panels" else name
+    lines += [f'    <shape type="ply"><string name="filename" value="generated/{files}_{g}.ply"/>'
               f'<ref id="{g}"/></shape>' for g in street]
     lines.append("")
-    if name == "bulbs":
+    if name in ("bulbs", "bulbs_panels"):
         lines.append('    <include filename="generated/bulbs_lights.xml"/>')
+        if name == "bulbs_panels":
+            lines += [""] + _panels_xml()
     else:
         rgb = ", ".join(fmt(x) for x in L)
         lines += ['    <shape type="ply">',
@@ -396,6 +452,8 @@ def bulbs_xml(name: str) -> str:
 
 
 def write_bulbs_xml(scenes_dir=None) -> list[Path]:
-    """Write ``bulbs.xml`` and ``bulbs_mesh.xml`` into ``scenes_dir`` (default ``scenes/``)."""
-    return write_scene_xml({name: bulbs_xml(name) for name in ("bulbs", "bulbs_mesh")},
+    """Write ``bulbs.xml``, ``bulbs_mesh.xml`` and ``bulbs_panels.xml`` into ``scenes_dir``
+    (default ``scenes/``)."""
+    return write_scene_xml({name: bulbs_xml(name)
+                            for name in ("bulbs", "bulbs_mesh", "bulbs_panels")},
                            scenes_dir)

@@ -25,7 +25,7 @@ VERSION = 1
 SCENES = {"room": room_meshes, "hall": hall_meshes, "bulbs": bulbs_meshes,
           "bulbs_mesh": bulbs_mesh_meshes}
 #: scene file -> the generated scene whose meshes it loads (when not its own name)
-USES = {"sky_dome": "room"}
+USES = {"sky_dome": "room", "bulbs_panels": "bulbs"}
 #: scene name -> function returning {file name: bytes}: the scene's generated files besides
 #: its meshes, written beside them (generated/<file name>) and stamped with them
 SCENE_FILES = {"bulbs": lambda: {"bulbs_lights.xml": bulbs_lights_xml().encode()}}
@@ -120,7 +120,8 @@ def ensure(names=None, force: bool = False, out_dir=None, verbose: bool = False)
 
 def ensure_for(xml_path) -> list[Path]:
     """:func:`ensure` the meshes a scene file needs: ``room.xml`` -> room, ``hall.xml`` ->
-    hall, ``bulbs.xml``, ``bulbs_mesh.xml``, ``sky_dome.xml`` -> room (:data:`USES`), in
+    hall, ``bulbs.xml``, ``bulbs_mesh.xml``, ``sky_dome.xml`` -> room, ``bulbs_panels.xml``
+    -> bulbs (:data:`USES`), in
     ``generated/`` beside the XML; [] for any other scene."""
     p = Path(xml_path).resolve()
     name = USES.get(p.stem, p.stem)
@@ -139,7 +140,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="output folder (default: scenes/generated)")
     ap.add_argument("--xml", action="store_true",
                     help="also rewrite scenes/lights_{disk,cylinder,sphere}.xml and "
-                         "scenes/bulbs.xml, bulbs_mesh.xml")
+                         "scenes/bulbs.xml, bulbs_mesh.xml, bulbs_panels.xml")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     paths = ensure(a.names or None, force=a.force, out_dir=a.out, verbose=True)

@@ -5,6 +5,7 @@ the emitter counts, the same power in both variants, and renders with path and l
 import re
 from pathlib import Path
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 import pytest
@@ -184,3 +185,24 @@ def test_vpls_of_thousands_of_emitters_in_a_few_kernels(loaded):
     finally:
         base.generate_vpls = gen
     assert integ.pass_independent and len(calls) == 1
+
+
+def test_panels_scene_mixes_sizes_and_faces_the_street():
+    """bulbs_panels.xml: the bulbs and the big panels, each panel's emitting side facing
+    the street, the VPLs' power the bulbs' and the panels' (pi L A)."""
+    path = SCENES / "bulbs_panels.xml"
+    lightcuts_scenes.ensure_for(path)
+    scene = load_scene(str(path), res=(16, 12))
+    rects = [s for s in scene.shapes() if s.class_name() == "Rectangle"]
+    assert len(scene.emitters()) == N_BULBS + len(bulbs.STREET_PANELS) == N_BULBS + len(rects)
+    street = mi.Point3f(0.0, 2.0, -20.0)
+    for s in rects:
+        ps = s.sample_position(0.0, mi.Point2f(0.5, 0.5))
+        assert dr.dot(ps.n, street - ps.p)[0] > 0, s.id()
+        area = s.surface_area()[0]
+        assert area > 2.0 and area > 300 * 4 * np.pi * bulbs.BULB_RADIUS ** 2
+    vpls = mi.load_dict({"type": "vpl", "area_vpls": 8, "indirect_vpls": 0}).vpls(scene)
+    I = vpls.lights["oriented"].numpy()["intensity"].astype(np.float64)
+    L = bulbs.street_bulbs()["radiance"]
+    expected = np.pi * 4 * np.pi * bulbs.BULB_RADIUS ** 2 * L.sum(0) + bulbs.panels_power()
+    np.testing.assert_allclose(np.pi * I.sum(0), expected, rtol=2e-3)
