@@ -67,6 +67,9 @@ class PathLoop:
         self.paths = bool(paths)              #: indirect="paths": every vertex goes on
         self.rr_depth = int(rr_depth)
         self.mirror = mirror                  #: the near mirrors' mask (camera_pass's)
+        #: every tree one leaf (one emitter leaf or light per kind: the Cornell box's one
+        #: light as a leaf): no cut to refine, no descent, no material bounds at a vertex
+        self.flat = all(t.n_lights == 1 for t in self.trees)
 
     # ------------------------------------------------------------------ the render
     def render(self, sensor: "mi.Sensor", seed: int, spp: int, tile=None,
@@ -90,7 +93,8 @@ class PathLoop:
         if shown:   # (the camera's emitters: area emitters and the environment on a miss)
             L = cr.throughput * mi.Color3f(si.emitter(scene).eval(si))
         seen = si.is_valid() | (shown and scene.environment() is not None)
-        K = self.cut_size + 2   # (a heap's children are read past its end, masked)
+        # (a heap's children are read past its end, masked; a flat cut: its roots)
+        K = (len(self.trees) if self.flat else self.cut_size) + 2
         z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
         u0 = lambda: dr.zeros(mi.UInt32, n)  # noqa: E731
         state = (si, si.is_valid(), mi.Color3f(cr.throughput), L, u0(), mi.Bool(True), u0(),
@@ -111,10 +115,13 @@ class PathLoop:
         alpha = dr.zeros(mi.Float64, n_px)
         cr.splat.add(image, 3, [L.x, L.y, L.z], cr.pos)
         cr.splat.add(alpha, 1, [mi.Float(1.0)], cr.pos, seen)
+        # (one kernel: the loop, its splats and counters; the sums after it, of evaluated
+        # arrays: a reduction evaluates its input alone, and each such kernel would trace
+        # the camera rays and their first hits again)
+        with loop_work_units(n):
+            dr.eval(image, cr.weights, alpha, rays, cut_nodes, cut_max, cam_pts)
         totals = [dr.sum(mi.UInt64(v)) for v in (rays, cut_nodes, cam_pts)] + \
             [dr.max(cut_max)]
-        with loop_work_units(n):
-            dr.eval(image, cr.weights, alpha, *totals)
         stats = dict(zip(("shadow_rays", "cut_nodes", "camera_vertices", "max_cut"),
                          (int(t[0]) for t in totals)))
         return CameraPass([], image, cr.width, cr.height, spp, cr.weights, alpha, cr.border,
@@ -141,16 +148,17 @@ class PathLoop:
         if self.mirror is not None:   # (followed from the camera like a delta lobe)
             near = self.mirror(si, smooth & cam)
             smooth &= ~near
-        pd = self.search.point_data_at(si)
+        pd = None if self.flat else self.search.point_data_at(si)
         vkey = key + depth * LightSampler.DEPTH_MIX
-        refine = smooth & cam
+        camv = smooth & cam
+        refine = mi.Bool(False) if self.flat else camv
         size, heap, slots = self._cut(c, pd, si, bsdf, smooth, refine, heap, slots)
         Ln, r = self._lights(c, pd, si, bsdf, size, slots, smooth, lane, vkey)
         L += beta * Ln
         rays += r
-        cut_nodes += dr.select(refine, size, 0)
-        cut_max = dr.maximum(cut_max, dr.select(refine, size, 0))
-        cam_pts += mi.UInt32(refine)
+        cut_nodes += dr.select(camv, size, 0)
+        cut_max = dr.maximum(cut_max, dr.select(camv, size, 0))
+        cam_pts += mi.UInt32(camv)
 
         # the BSDF direction (every lobe) and the surface it reaches
         ctx = mi.BSDFContext()
@@ -196,6 +204,11 @@ class PathLoop:
         Returns the cut's size and the buffers."""
         s = self.search
         size = dr.zeros(mi.UInt32, dr.width(active))
+        if self.flat:   # (the roots are the leaves: nothing to refine)
+            for ki in range(len(self.trees)):
+                slots[0].write((c["root"][ki] << 2) | ki, size, active)
+                size += 1
+            return size, heap, slots
         count = dr.zeros(mi.UInt32, dr.width(active))
         total = mi.Color3f(0.0)
         for ki, tree in enumerate(self.trees):
@@ -289,9 +302,12 @@ class PathLoop:
                     pdf = dr.select(mk, pdf * p, pdf)
                 return level + 1, cur, pdf
 
-            _, light, pdf = dr.while_loop(
-                (mi.UInt32(0), ident >> 2, mi.Float(1.0)),
-                lambda level, cur, pdf: m & (cur >= n_l), dbody, label="path_descent")
+            if self.flat:
+                light, pdf = ident >> 2, mi.Float(1.0)
+            else:
+                _, light, pdf = dr.while_loop(
+                    (mi.UInt32(0), ident >> 2, mi.Float(1.0)),
+                    lambda level, cur, pdf: m & (cur >= n_l), dbody, label="path_descent")
             rnd = lambda salt: mi.sample_tea_float32(seed, vkey ^ salt)  # noqa: E731
             Lk, ray, act = mi.Color3f(0.0), dr.zeros(mi.Ray3f), mi.Bool(False)
             for ki, (kname, tree) in enumerate(zip(self.kinds, trees)):
@@ -345,6 +361,8 @@ class PathLoop:
         cut node that holds it, then the descent's choices toward it
         (:meth:`~lightcuts_mi.stochastic.LightSampler.leaf_probability` of one lane); 0
         where no cut node holds it."""
+        if self.flat:   # (every cut holds every root, the only leaf of its tree)
+            return dr.select(active, 1.0, 0.0)
         trees = self.trees
         pre_t = dr.zeros(mi.UInt32, dr.width(active))
         for ki, tree in enumerate(trees):

@@ -13,24 +13,27 @@ from conftest import SCENES, VARIANT, compiled_kernels, mean_and_error
 from lightcuts_mi.scene_io import load_scene
 
 #: scene -> parameters (the bulbs: emitters hidden, their direct light and one bounce)
-CASES = {"cbox_area": {}, "env_spheres": {}, "glossy_delta": {"max_depth": 3},
+#: (``:leaves``: every area emitter an emitter leaf, the box's one light a flat cut)
+CASES = {"cbox_area": {}, "cbox_area:leaves": {"emitter_leaf_size": 1e6},
+         "env_spheres": {}, "glossy_delta": {"max_depth": 3},
          "bulbs": {"hide_emitters": True, "max_depth": 3}, "room": {"max_depth": 3}}
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_loop_and_wavefront_give_one_image_mean(name):
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_loop_and_wavefront_give_one_image_mean(case):
     """Both engines are unbiased estimates of the same image (the loop follows one BSDF
     direction per vertex where the wavefront splits delta and smooth lobes): their image
     means agree within 5 standard errors (plus 0.3%), the same seeds on each side. (The
     pixels' standard error, conftest.mean_and_error, is ~1.5x below the seeds' spread: the
     film's filter correlates neighbouring pixels; 5 of it are ~3.3 true errors.)"""
+    name = case.split(":")[0]
     path = os.path.join(SCENES, name + ".xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(32, 24))
     stats = {}
     for engine in ("loop", "wavefront"):
         integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic",
-                              "stochastic_engine": engine, **CASES[name]})
+                              "stochastic_engine": engine, **CASES[case]})
         images = [np.array(integ.render(scene, seed=s, spp=16))[..., :3] for s in (0, 1)]
         assert integ.stats["stochastic_engine"] == engine
         stats[engine] = mean_and_error(*images)
