@@ -141,15 +141,22 @@ def child(job: dict) -> dict:
         out["time_rays_s"] = clocked.stats["time_rays_s"]
         out["clocked_total_s"] = clocked.stats["time_total_s"]
     if job.get("rays_twice"):   # every shadow ray traced twice: the rays' time in the kernels
-        from lightcuts_mi import cutsearch
-
-        once = cutsearch.occluded
+        import importlib
+        import importlib.util
+        # (the modules that trace the searches' rays: cutsearch.py before it was a
+        # package, its engines' modules since)
+        mods = [importlib.import_module(f"lightcuts_mi.cutsearch{m}")
+                for m in ("", ".search", ".loop", ".wavefront")
+                if m == "" or importlib.util.find_spec(f"lightcuts_mi.cutsearch{m}")]
+        mods = [m for m in mods if hasattr(m, "occluded")]
+        once = mods[0].occluded
 
         def twice(scene_, ray, active, clock=None):
             shorter = mi.Ray3f(ray)
             shorter.maxt = ray.maxt * (1 - 1e-6)
             return once(scene_, ray, active, clock) | once(scene_, shorter, active, clock)
-        cutsearch.occluded = twice
+        for m in mods:
+            m.occluded = twice
         try:
             integ2 = make()
             mi.render(scene, integrator=integ2, spp=1, seed=0)   # (its kernels compiled)
@@ -160,7 +167,8 @@ def child(job: dict) -> dict:
             dr.sync_thread()
             out["rays_twice_s"] = time.perf_counter() - t0
         finally:
-            cutsearch.occluded = once
+            for m in mods:
+                m.occluded = once
     out["clusters"] = integ.stats.get("spatial", {}).get("clusters")
     img = np.array(img)[..., :3]
     out["image_mean"] = float(img.mean())

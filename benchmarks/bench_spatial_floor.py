@@ -62,8 +62,8 @@ def run(args) -> list[dict]:
         cam = camera_pass(scene, scene.sensors()[0], 0, 1, lc.max_delta_depth)
         step = lc.points_per_batch(vpls)
         batches = [p.slice(a, a + step) for p in cam.points for a in range(0, p.count, step)]
-        search = CutSearch(scene, lc.trees, lc.materials, lc.error_threshold, lc.max_cut_size)
-        search.engine = args.engine
+        search = CutSearch(scene, lc.trees, lc.materials, lc.error_threshold, lc.max_cut_size,
+                           engine=args.engine)
         finals = []
         for b in batches:
             res = search.search(b, keep_cuts=True)

@@ -37,7 +37,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from .cutsearch import heap_push, heap_replace_top, loop_work_units
+from .cutsearch import heap_push, lane_rule, loop_work_units, put_children, split_top
 from .shading import CameraPass, camera_rays, light_terms_at, skip_area_emitters
 from .stochastic import NO_LEAF, LightSampler, mis_weight
 
@@ -199,7 +199,7 @@ class PathLoop:
     def _cut(self, c, pd, si, bsdf, active, refine, heap, slots) -> tuple:
         """The lane's cut in ``slots`` (node << 2 | kind, the representative's unshadowed
         ``M G``): every tree's root; where ``refine``, refined by Walter's rule without
-        visibility (:meth:`~lightcuts_mi.cutsearch.CutSearch._cutoff`, at most
+        visibility (:func:`~lightcuts_mi.cutsearch.lane_rule`, at most
         ``cut_size`` nodes), a max-heap by bound (bound, slot) choosing the next node.
         Returns the cut's size and the buffers."""
         s = self.search
@@ -225,44 +225,20 @@ class PathLoop:
 
         def go_on(total, count, size, heap):
             top = heap[0].read(0, refine & (count > 0))
-            return refine & (count > 0) & (size < c["cut_size"]) & \
-                (top > s._cutoff(c["eps"], total, 1.0))
+            return refine & lane_rule(top, count, size, c["cut_size"], total, c["eps"])[0]
+
+        def terms(tree, j, m):
+            return light_terms_at(si, bsdf, tree.lights, j, m)
+
+        def bound(tree, node):
+            return s.bound_at(tree, pd, node)
 
         def body(total, count, size, heap, slots):
             go = go_on(total, count, size, heap)
-            slot_p = heap[1].read(0, go)
-            id_p = slots[0].read(slot_p, go)
-            mg_p = slots[1].read(slot_p, go)
-            kind, node = id_p & 3, id_p >> 2
-            child = [dr.zeros(mi.UInt32, dr.width(go)) for _ in range(2)]
-            err = [mi.Float(0.0), mi.Float(0.0)]
-            est = [mi.Color3f(0.0), mi.Color3f(0.0)]
-            mgs = [mi.Color3f(0.0), mi.Color3f(0.0)]
-            i_p = mi.Color3f(0.0)
-            for ki, tree in enumerate(trees):
-                m = go & (kind == ki)
-                ch = [dr.gather(mi.UInt32, tree.left, node, m),
-                      dr.gather(mi.UInt32, tree.right, node, m)]
-                rep_p = dr.gather(mi.UInt32, tree.rep, node, m)
-                lr = dr.gather(mi.UInt32, tree.rep, ch[0], m) == rep_p
-                fresh = dr.gather(mi.UInt32, tree.rep, dr.select(lr, ch[1], ch[0]), m)
-                mg, _, _ = light_terms_at(si, bsdf, tree.lights, fresh, m)
-                for t in range(2):
-                    mine = dr.select(lr == (t == 0), mg_p, mg)
-                    child[t] = dr.select(m, ch[t], child[t])
-                    mgs[t] = dr.select(m, mine, mgs[t])
-                    err[t] = dr.select(m, s.bound_at(tree, pd, ch[t]), err[t])
-                    est[t] = dr.select(m, mine * dr.gather(mi.Color3f, tree.intensity,
-                                                           ch[t], m), est[t])
-                i_p = dr.select(m, dr.gather(mi.Color3f, tree.intensity, node, m), i_p)
-            total = dr.select(go, total + est[0] + est[1] - mg_p * i_p, total)
-            slot = [slot_p, mi.UInt32(size)]
-            for t in range(2):
-                slots[0].write((child[t] << 2) | kind, slot[t], go)
-                slots[1].write(mgs[t], slot[t], go)
-            count, heap = heap_replace_top(heap, count, (err[0], slot[0]), err[0] > 0, go)
-            count, heap = heap_push(heap, count, (err[1], slot[1]), go & (err[1] > 0))
-            size = dr.select(go, size + 1, size)
+            sp = split_top(trees, heap, slots, go, terms, bound)
+            mgv, est = sp.children_terms(sp.mg)   # (no visibility: the cut's rule)
+            total = dr.select(go, total + est[0] + est[1] - sp.mgv_p * sp.i_p, total)
+            count, heap, size = put_children(heap, count, slots, size, sp, mgv, go)
             return total, count, size, heap, slots
 
         total, count, size, heap, slots = dr.while_loop(

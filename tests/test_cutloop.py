@@ -104,7 +104,7 @@ def test_loop_from_a_common_cut_keeps_its_cuts(name, monkeypatch):
     (nodes within 2%, radiance within the threshold and both bounds); its kept cuts cover
     every light once and sum to its radiance; in chunks (a small LOOP_KEEP_ENTRIES) they
     are the same."""
-    import lightcuts_mi.cutsearch as cs
+    import lightcuts_mi.cutsearch.loop as cs
     from lightcuts_mi.arrays import u32
 
     _, _, _, cam, search = _searches(name)

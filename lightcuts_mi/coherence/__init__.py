@@ -1,5 +1,5 @@
 """Coherence modes: how the cut searches of a pass's shading points share work, each a
-strategy over the one cut engine (:class:`~lightcuts_mi.cutsearch.CutSearch`).
+strategy over the cut search (:class:`~lightcuts_mi.cutsearch.CutSearch`).
 
 ====================  =======================================================================
 module                what

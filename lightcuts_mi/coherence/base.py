@@ -1,5 +1,5 @@
 """The coherence-strategy protocol: how the cut searches of a pass's shading points share
-work (``coherence``), driven by the integrator over the one cut engine
+work (``coherence``), driven by the integrator over the cut search
 (:class:`~lightcuts_mi.cutsearch.CutSearch`).
 
 The batching contract: for each point list of a camera pass the integrator calls

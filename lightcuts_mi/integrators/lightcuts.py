@@ -34,7 +34,7 @@ import numpy as np
 from .. import coherence
 from ..coherence import ImageCoherenceOptions, SpatialOptions
 from ..coherence.base import PassContext
-from ..cutsearch import CutSearch, DeviceTree, fold, new_counters
+from ..cutsearch import LOOP_MAX_CUT, CutSearch, DeviceTree, fold, new_counters
 from ..lighttree import build_light_tree, widen_leaves
 from ..pathloop import PathLoop
 from ..shading import RayClock, ShadingPoints
@@ -57,10 +57,11 @@ SCHEMA = Schema(
     coherence.PARAMS,
     Param("cut_engine", str, "loop", "none and spatial (bounded): ``loop``, one Dr.Jit loop "
           "per point with its cut in a max-heap by bound, spatial members starting from "
-          "their common cut (:meth:`~lightcuts_mi.cutsearch.CutSearch.search_loop`); "
+          "their common cut (:mod:`lightcuts_mi.cutsearch.loop`); "
           "``wavefront``, the search as kernels over (point, node) entries. The other modes, "
-          "spatial's adjustments and renders with ``time_rays`` (the loop's rays are inside "
-          "its kernel) use the wavefront",
+          "spatial's adjustments, renders with ``time_rays`` (the loop's rays are inside "
+          "its kernel) and ``max_cut_size`` above 8192 use the wavefront; "
+          "``stats[\"cut_engine\"]`` says which ran",
           choices=CutSearch.ENGINES),
     Param("error_threshold", float, 0.02, "relative error bound per node (Walter's 2%); 0 "
           "gives the exact VPL sum", minimum=0.0),
@@ -267,10 +268,8 @@ class LightcutsIntegrator(ManyLightIntegrator):
         spec = self.estimator_spec
         self.search = CutSearch(scene, self.trees, self.materials, self.error_threshold,
                                 spec.cut_cap(self.params), self.error_bound,
-                                visibility=spec.search_traces_rays)
-        self.search.ray_clock = self._ray_clock
-        if self.mode.loop_engine and spec.search_traces_rays and self._ray_clock is None:
-            self.search.engine = self.cut_engine
+                                visibility=spec.search_traces_rays,
+                                engine=self.search_engine(), ray_clock=self._ray_clock)
         light_sampler = spec.light_sampler(self.search, scene, self)
         # the light sampler's random key: the render's seed and the pass of each point (the
         # group's first pass plus the point's sample: see LightSampler.estimate)
@@ -281,6 +280,17 @@ class LightcutsIntegrator(ManyLightIntegrator):
         ctx = PassContext(self.search, scene, light_sampler, key, batch, cam.width, cam.height,
                           covered, self.spatial_options, self.image_options)
         self.strategy = self.mode.strategy(self.estimator, ctx)
+
+    def search_engine(self) -> str:
+        """The cut search's engine (``stats["cut_engine"]``): ``cut_engine`` where the mode
+        searches on it (none, spatial) with the bounded estimator's shadow rays, without
+        ``time_rays`` (the loop's rays are inside its kernel) and within the loop's heap
+        (:data:`~lightcuts_mi.cutsearch.LOOP_MAX_CUT`); the wavefront otherwise."""
+        if self.mode.loop_engine and self.estimator_spec.search_traces_rays and \
+                self._ray_clock is None and \
+                self.estimator_spec.cut_cap(self.params) <= LOOP_MAX_CUT:
+            return self.cut_engine
+        return "wavefront"
 
     def camera_group(self, pixels: int, spp: int) -> int:
         # (the path loop estimates in the camera pass: lights that change per pass, one
