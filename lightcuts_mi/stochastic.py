@@ -61,9 +61,11 @@ from .shading import ShadingPoints, light_terms, occluded
 from .vpls import SOURCE_DIRECT, PointLights, SceneEmitters
 
 #: emitters whose box diagonal is at most this share of the scene's diagonal are sampled
-#: by themselves at the leaves (larger ones keep their VPLs: their leaves' small boxes and
-#: cones are what makes the importance of a big light local)
-EMITTER_LEAF_SIZE = 0.125
+#: by themselves at the leaves; 1: every area emitter (the lights then the same in every
+#: pass, so that all passes share one camera pass and light tree; equal time against
+#: path in docs/results.md). A smaller value keeps the larger emitters' VPLs, whose small
+#: boxes and cones make a big light's importance local, but drawn again in every pass
+EMITTER_LEAF_SIZE = 1.0
 #: leaves (samples of a cut) that stand for one environment emitter, each for its share
 ENV_LEAVES = 16
 #: share of an emitter leaf's directions drawn by the BSDF (one-sample MIS) at points near

@@ -52,7 +52,7 @@ def test_schema_reads_defaults_and_refuses_bad_values_by_name():
 
     S = LightcutsIntegrator.SCHEMA
     v = S.read(mi.Properties())
-    assert v["max_cut_size"] == 1000 and v["cut_size"] == 32 and v["coherence"] == "none"
+    assert v["max_cut_size"] == 1000 and v["cut_size"] == 1 and v["coherence"] == "none"
     p = mi.Properties()
     p["error_bound"] = "total"
     assert S.read(p)["max_cut_size"] == 4000          # a default that depends on another

@@ -105,8 +105,9 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
     ("cbox_area.xml", dict(area_vpls=256), -1),          # every bounce (Russian roulette)
     ("glossy_delta.xml", dict(area_vpls=256), 3),        # glossy lobes, glass and mirrors
     ("env_spheres.xml", dict(env_vpls=64), 3),           # an environment map, one leaf
-    ("bulbs.xml", dict(area_vpls=16), 3),                # 2,194 emitter leaves with MIS,
-                                                         # chrome and glossy lobes
+    ("bulbs.xml", dict(area_vpls=16, cut_size=32), 3),   # 2,194 emitter leaves with MIS,
+                                                         # chrome and glossy lobes (the
+                                                         # tolerance at cut_size 32's noise)
 ])
 def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
     """``indirect="paths"``: the image mean within 1% of ``path``'s of the same
@@ -133,11 +134,12 @@ def test_mis_direct_light_converges_on_glossy_many_lights(tmp_path):
     street (chrome, glossy and diffuse surfaces): the image mean of two seeds within 1% of
     ``path``'s (hidden bulbs seen through, as ``path`` sees them: rendered black they put
     the mean 1.26% low), and within 0.5% of light sampling alone (MIS adds no bias)."""
-    _, alone, _ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis=False), 2, 32,
+    # (cut_size 32: the 1% was set at its noise; the default 1 is noisier per sample)
+    _, alone, _ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis=False, cut_size=32), 2, 32,
                              tmp_path=tmp_path)
     for h in ("balance", "power"):
-        _, both, integ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis_heuristic=h), 2, 32,
-                                    tmp_path=tmp_path)
+        _, both, integ = _mean_bias("bulbs.xml", dict(area_vpls=16, mis_heuristic=h,
+                                                      cut_size=32), 2, 32, tmp_path=tmp_path)
         assert integ.strategy.light_sampler.bsdf_mis
         assert abs(both["mean_bias"]) < 0.01, (h, both["mean_bias"])
         assert abs(both["mean_bias"] - alone["mean_bias"]) < 0.005, \

@@ -13,8 +13,8 @@ from conftest import SCENES, VARIANT, compiled_kernels, mean_and_error
 from lightcuts_mi.scene_io import load_scene
 
 #: scene -> parameters (the bulbs: emitters hidden, their direct light and one bounce)
-#: (``:leaves``: every area emitter an emitter leaf, the box's one light a flat cut)
-CASES = {"cbox_area": {}, "cbox_area:leaves": {"emitter_leaf_size": 1e6},
+#: (the box's one light a leaf by default, a flat cut; ``:vpls``: it keeps its VPLs)
+CASES = {"cbox_area": {}, "cbox_area:vpls": {"emitter_leaf_size": 0.125},
          "env_spheres": {}, "glossy_delta": {"max_depth": 3},
          "bulbs": {"hide_emitters": True, "max_depth": 3}, "room": {"max_depth": 3}}
 

@@ -97,7 +97,9 @@ def test_passes_with_fresh_vpls_converge_to_the_path_tracer(name, vpls, tol, fix
     that of path (max_depth 2) within noise, and (with 4 VPLs per lamp, where one set's
     own error shows) the error is well below that of one fixed VPL set reused by every
     pass. VPL leaves (emitter leaves off: with them direct light does not depend on the
-    VPLs). Pixels that see an emitter are left out (``emitter_pixels``)."""
+    VPLs). Pixels that see an emitter are left out (``emitter_pixels``). ``cut_size`` 32:
+    a set's error shows through the light samples' noise at 32 per point, not at the
+    default 1.)"""
     path = os.path.join(SCENES, name)
     scene = load_scene(path, res=RES)
     ref, _ = render_reference(path, max_depth=2, spp=1024, res=RES, cache_dir=str(tmp_path),
@@ -107,7 +109,8 @@ def test_passes_with_fresh_vpls_converge_to_the_path_tracer(name, vpls, tol, fix
     for fresh in (True, False):
         integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
                               "coherence": "spatial", "area_vpls": vpls, "fresh_vpls": fresh,
-                              "emitter_leaves": False, "hide_emitters": True})
+                              "emitter_leaves": False, "hide_emitters": True,
+                              "cut_size": 32})
         out[fresh] = compare(np.array(integ.render(scene, seed=0, spp=32)), ref, mask=keep,
                              with_flip=False)
     assert abs(out[True]["mean_bias"]) < tol, out[True]
@@ -123,7 +126,9 @@ def test_emitter_leaves_converge_to_the_path_tracer(name, tol, tmp_path):
     """A leaf that stands for its (small) emitter, sampled by the emitter: 32 passes
     of direct light have the image mean of path (max_depth 2) within ``tol``, and a lower
     relMSE than VPL leaves at the same spp. 8 VPLs per emitter: the VPLs only place the
-    leaves' representatives."""
+    leaves' representatives. (``cut_size`` 32: ``tol`` was set at its noise; at the
+    default 1 a camera sample is noisier, and unbiased: the bulbs at ``max_depth`` 3 gave
+    +0.23% +- 1.04% over 8 seeds, 32 spp, against 8,192-spp ``path``.)"""
     path = os.path.join(SCENES, name)
     scene = load_scene(path, res=(48, 36))
     # (one pass: path pays Mitsuba's tracing of the 2,194 bulbs' calls once per call)
@@ -134,7 +139,7 @@ def test_emitter_leaves_converge_to_the_path_tracer(name, tol, tmp_path):
     for leaves in (True, False):
         integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "max_depth": 2,
                               "coherence": "spatial", "area_vpls": 8, "emitter_leaves": leaves,
-                              "hide_emitters": True})
+                              "hide_emitters": True, "cut_size": 32})
         out[leaves] = compare(np.array(integ.render(scene, seed=0, spp=32)), ref, mask=keep,
                               with_flip=False)
         # emitter leaves: one leaf per (small) emitter in place of its VPLs

@@ -120,4 +120,8 @@ def equal_time_rows(scene_path: str, res: tuple[int, int], budgets=(1, 4, 16),
         p = [q for q in rows if q["budget"] == r["budget"] and q["mode"] == "path"]
         r["relmse_vs_path"] = r["relmse"] / p[0]["relmse"] if p and p[0]["relmse"] > 0 \
             else float("nan")
+        # (relMSE x time: the fits miss the budget by some tens of percent, and an
+        # unbiased image's relMSE falls as 1 / time)
+        r["relmse_time_vs_path"] = r["relmse"] * r["time"] / (p[0]["relmse"] * p[0]["time"]) \
+            if p and p[0]["relmse"] > 0 else float("nan")
     return rows

@@ -37,7 +37,7 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
     the cut's total and size but not in the heap). The lane first loads its start cut
     (``start``: kind -> (point, node) arrays, the entries of a point contiguous and the
     points in ascending order, as :meth:`start_entries` and a spatial cluster's common
-    cut give them; default the roots), evaluated in one kernel over the entries. An
+    cut give them; default the roots) and evaluates each entry, in the loop's kernel. An
     iteration then pops the largest bound and, while it is above the cutoff
     (``error_bound="node"``; with ``"total"``: while the heap's bounds sum to more
     than ``eps`` times the total and the largest is above ``MIN_SCALE`` times that)
@@ -124,20 +124,19 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
     heap = (z(mi.Float), z(mi.UInt32))
     slots = (z(mi.UInt32), z(mi.Color3f))
 
-    # the start cut: its entries evaluated as the wavefront enters them, then loaded
-    # by each lane into its slots and heap (the entries of a point in order)
+    # the start cut: each lane loads its point's entries (contiguous, in order) into its
+    # slots and heap and evaluates them there, in the loop's kernel (no entry array)
     loads, n_start = [], dr.zeros(mi.UInt32, P)
     for ki, (kind, tree) in enumerate(cs.trees.items()):
         sp, sn = start.get(kind, (dr.zeros(mi.UInt32, 0), None))
         if not dr.width(sp):
             continue
-        e, traced = cs.evaluate(tree, pts, pdata, sp, sn)
         cnt = dr.zeros(mi.UInt32, P)
         scatter_add(cnt, mi.UInt32(1), sp)
         off = dr.prefix_sum(cnt)   # (exclusive)
         n_start += cnt
-        dr.eval(e.err, e.node, e.mgv, e.est, traced, off, cnt)
-        loads.append((ki, e, traced, off, cnt))
+        dr.eval(off, cnt)
+        loads.append((ki, tree, sn, off, cnt))
     if int(dr.max(n_start)[0]) > cs.max_cut_size:
         raise ValueError(f"search_loop: a start cut of {int(dr.max(n_start)[0])} nodes "
                          f"is larger than max_cut_size={cs.max_cut_size}")
@@ -146,22 +145,29 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
     count = dr.zeros(mi.UInt32, P)
     size = dr.zeros(mi.UInt32, P)
     rays = dr.zeros(mi.UInt32, P)
-    for ki, e, traced, off, cnt in loads:
+    for ki, tree, sn, off, cnt in loads:
         first = dr.gather(mi.UInt32, off, point)
         n = dr.gather(mi.UInt32, cnt, point)
 
         def lbody(i, total, acc, count, size, rays, heap, slots,
-                  ki=ki, e=e, traced=traced, first=first, n=n):
+                  ki=ki, tree=tree, sn=sn, first=first, n=n):
             m = i < n
-            at = first + i
-            err = dr.gather(mi.Float, e.err, at, m)
-            mgv = dr.gather(mi.Color3f, e.mgv, at, m)
-            slots[0].write((dr.gather(mi.UInt32, e.node, at, m) << 2) | ki, size, m)
+            node = dr.gather(mi.UInt32, sn, first + i, m)
+            # the entry as CutSearch.evaluate makes it: the representative's M G V and
+            # its shadow ray, the node's bound
+            mg, ray, act = light_terms(pts, point, tree.lights,
+                                       dr.gather(mi.UInt32, tree.rep, node, m), m)
+            if cs.visibility:
+                rays += mi.UInt32(act)
+                act &= ~occluded(cs.scene, ray, act)
+            mgv = dr.select(act, mg, 0.0)
+            err = dr.select(m, cs.bound(tree, pdata, point, node), 0.0)
+            slots[0].write((node << 2) | ki, size, m)
             slots[1].write(mgv, size, m)
             count, heap = heap_push(heap, count, (err, mi.UInt32(size)), m & (err > 0))
             acc = _bound_add(acc, err, True)
-            return (i + 1, total + mi.Color3d(dr.gather(mi.Color3f, e.est, at, m)), acc,
-                    count, size + 1, rays + dr.gather(mi.UInt32, traced, at, m), heap, slots)
+            est = mgv * dr.gather(mi.Color3f, tree.intensity, node, m)
+            return (i + 1, total + mi.Color3d(est), acc, count, size + 1, rays, heap, slots)
 
         state = dr.while_loop((dr.zeros(mi.UInt32, P), total, acc, count, size, rays,
                                heap, slots), lambda i, *_, n=n: i < n, lbody,

@@ -88,10 +88,14 @@ SCHEMA = Schema(
           "kind (:class:`~lightcuts_mi.stochastic.LightSampler`). ``error_bound=\"total\"``, "
           "``aovs`` and ``time_rays`` use the wavefront; ``stats[\"stochastic_engine\"]`` says "
           "which ran", choices=("loop", "wavefront")),
-    Param("cut_size", int, 32, "stochastic: largest cut per point (the lights sampled, and "
-          "shadow rays, per point)", minimum=1),
-    Param("emitter_leaves", bool, True, "stochastic: the direct VPLs of a small area "
-          "emitter (box diagonal at most 1/8 of the scene's) are one tree leaf that stands "
+    Param("cut_size", int, 1, "stochastic: largest cut per point (the lights sampled, and "
+          "shadow rays, per point); 1 (a light drawn from the whole tree by importance) gave "
+          "the least error at equal time on the bulbs, the mixed-size street and the Room "
+          "(docs/results.md, the cut_size sweep); larger cuts lower the noise of direct "
+          "light per camera sample at the cost of a light sample each", minimum=1),
+    Param("emitter_leaves", bool, True, "stochastic: the direct VPLs of an area "
+          "emitter (box diagonal at most ``emitter_leaf_size`` of the scene's) are one tree "
+          "leaf that stands "
           "for the emitter, which samples its own direction when drawn "
           "(``sample_direction``, as ``path`` does): direct light converges to the emitters' "
           "own integral without the near-field 1/d^2 of point lights; within one box "
@@ -99,9 +103,9 @@ SCHEMA = Schema(
           "the BSDF's (one-sample MIS), which bounds the near field's weight"),
     Param("emitter_leaf_size", float, EMITTER_LEAF_SIZE, "stochastic with "
           "``emitter_leaves``: the largest area emitter that is a leaf, its box diagonal "
-          "over the scene's (a larger one keeps its VPLs: its importance local, but drawn "
-          "again in every pass with ``fresh_vpls``, with its light tree; a large value "
-          "makes every area emitter a leaf, and the lights then the same in every pass)",
+          "over the scene's; 1: every area emitter, the lights then the same in every pass "
+          "(a larger emitter keeps its VPLs: its importance local, but drawn again in "
+          "every pass with ``fresh_vpls``, with its light tree)",
           minimum=0.0),
     Param("env_leaves", bool, True, "stochastic: each environment emitter is one tree leaf "
           "(16 without ``mis``, each for 1/16 of it) in place of its ``env_vpls`` VPLs, which "
