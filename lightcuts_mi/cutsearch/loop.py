@@ -101,7 +101,7 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
 
 def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
           keep_cuts: bool) -> CutResult:
-    """:meth:`search_loop` of one batch."""
+    """:func:`loop_search` of one batch."""
     P = pts.count
     counters = new_counters()
     dr.eval(pdata)
