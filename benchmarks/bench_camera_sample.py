@@ -26,7 +26,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_engine import ROOT, alternated, timed_renders  # noqa: E402  (the harness)
+from bench_engine import ROOT, alternated, answer, timed_renders  # noqa: E402  (the harness)
 
 SHARED = os.path.join(os.path.dirname(ROOT), "shared", "scenes")
 FILES = {"cbox": os.path.join(SHARED, "mitsuba-data", "cbox", "cbox.xml"),
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("-o", "--output", help="rows as JSON (or .csv)")
     args = p.parse_args(argv)
     if args.child:
-        print("BENCH_JSON " + json.dumps(child(json.loads(args.child))), flush=True)
+        answer(args.child, child)
         return []
     sys.path.insert(0, ROOT)
     from lightcuts_mi.bench import print_rows, write_rows

@@ -202,16 +202,25 @@ def checkout(ref: str) -> tuple[str, str]:
     return path, sha[:12]
 
 
+#: the line a child prints its result on (:func:`answer`, read by :func:`spawn`)
+MARK = "BENCH_JSON "
+
+
 def spawn(job: dict, script: str = os.path.abspath(__file__)) -> dict:
     """Run ``script --child JOB`` in a fresh process of the checkout ``job['tree']`` and
-    return the JSON it printed."""
+    return the JSON it printed (:func:`answer`)."""
     env = {**os.environ, "PYTHONPATH": job["tree"]}
     p = subprocess.run([sys.executable, script, "--child", json.dumps(job)],
                        cwd=job["tree"], env=env, capture_output=True, text=True)
-    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("BENCH_JSON ")]
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith(MARK)]
     if p.returncode or not lines:
         raise RuntimeError(f"child failed ({p.returncode}): {job}\n{p.stderr[-3000:]}")
-    return json.loads(lines[-1][len("BENCH_JSON "):])
+    return json.loads(lines[-1][len(MARK):])
+
+
+def answer(job: str, child) -> None:
+    """A child's side of :func:`spawn`: run ``child`` on the JSON job and print its result."""
+    print(MARK + json.dumps(child(json.loads(job))), flush=True)
 
 
 def timed_renders(job: dict, stats: tuple = ()) -> tuple[dict, object, object]:
@@ -310,7 +319,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("-o", "--output", help="rows as JSON (or .csv)")
     args = p.parse_args(argv)
     if args.child:
-        print("BENCH_JSON " + json.dumps(child(json.loads(args.child))), flush=True)
+        answer(args.child, child)
         return []
     sys.path.insert(0, ROOT)
     from lightcuts_mi.bench import print_rows, write_rows

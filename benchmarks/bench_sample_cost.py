@@ -20,14 +20,13 @@ configurations and the tables show medians.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_engine import ROOT, alternated, checkout, timed_renders  # noqa: E402  (the harness)
+from bench_engine import ROOT, alternated, answer, checkout, timed_renders  # noqa: E402  (the harness)
 
 #: scene -> VPL parameters of the stochastic renders (the scenes' intended counts)
 VPLS = {"room": {"area_vpls": 1024, "indirect_vpls": 32000, "indirect_depth": 1},
@@ -69,7 +68,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("-o", "--output", help="rows as JSON (or .csv)")
     args = p.parse_args(argv)
     if args.child:
-        print("BENCH_JSON " + json.dumps(child(json.loads(args.child))), flush=True)
+        answer(args.child, child)
         return []
     sys.path.insert(0, ROOT)
     from lightcuts_mi.bench import print_rows, write_rows

@@ -93,8 +93,9 @@ class PathLoop:
         if shown:   # (the camera's emitters: area emitters and the environment on a miss)
             L = cr.throughput * mi.Color3f(si.emitter(scene).eval(si))
         seen = si.is_valid() | (shown and scene.environment() is not None)
-        # (a heap's children are read past its end, masked; a flat cut: its roots)
-        K = (len(self.trees) if self.flat else self.cut_size) + 2
+        # (a heap's children are read past its end, masked; the roots take a slot each,
+        # however small ``cut_size``; a flat cut: its roots alone)
+        K = (len(self.trees) if self.flat else max(len(self.trees), self.cut_size)) + 2
         z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
         u0 = lambda: dr.zeros(mi.UInt32, n)  # noqa: E731
         state = (si, si.is_valid(), mi.Color3f(cr.throughput), L, u0(), mi.Bool(True), u0(),

@@ -326,7 +326,8 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
         if depth == max_delta_depth or not dr.any(active) or depth + 1 == max_depth:
             break
         u1, u2 = sampler.next_1d(active), sampler.next_2d(active)
-        bs, bw = bsdf.sample(ctx_delta, si, u1, u2, active)
+        delta = active if mirror is None else active & ~near
+        bs, bw = bsdf.sample(ctx_delta, si, u1, u2, delta)
         if mirror is not None:   # (a near mirror: all its lobes)
             bs_m, bw_m = bsdf.sample(mi.BSDFContext(), si, u1, u2, active & near)
             bs, bw = dr.select(near, bs_m, bs), dr.select(near, bw_m, bw)

@@ -14,7 +14,7 @@ from ..bounds import g_upper, has_glossy, m_upper, point_material
 from ..shading import RayClock, ShadingPoints, exact_sum, light_terms, occluded
 from .cut import CutResult, DeviceTree, Entries, accumulator_width, concat_entries, unpad
 from .loop import LOOP_MAX_CUT, loop_search
-from .rule import ERROR_BOUNDS, MIN_SCALE, cutoff
+from .rule import ERROR_BOUNDS
 from .wavefront import wavefront_search
 
 
@@ -71,7 +71,6 @@ class CutSearch:
 
     ERROR_BOUNDS = ERROR_BOUNDS
     ENGINES = ("wavefront", "loop")   #: :attr:`engine`
-    MIN_SCALE = MIN_SCALE
 
     def __init__(self, scene: "mi.Scene", trees: dict, materials, error_threshold: float,
                  max_cut_size: int, error_bound: str = "node", visibility: bool = True,
@@ -205,11 +204,6 @@ class CutSearch:
         for kind, tree in self.trees.items():
             out[kind] = (dr.arange(mi.UInt32, n_points), dr.full(mi.UInt32, tree.root, n_points))
         return out
-
-    @staticmethod
-    def _cutoff(eps, total, scale) -> "mi.Float":
-        """:func:`~.rule.cutoff` (the stopping rule's threshold)."""
-        return cutoff(eps, total, scale)
 
     # ---------------------------------------------------------------- search
     def search_loop(self, pts: ShadingPoints, pdata: dict | None = None,
