@@ -77,7 +77,7 @@ def run(args) -> list[dict]:
             return [search.search(b, start=f) for b, f in zip(batches, finals)]
 
         def spatial():
-            sc = SpatialCoherence(search, scene, lc.spatial, n_covered, step)
+            sc = SpatialCoherence(search, scene, lc.spatial_options, n_covered, step, width=w)
             out = []
             for p in cam.points:
                 sp = sc.order(p)

@@ -66,17 +66,73 @@ def test_reconstruction_matches_brute_force(renders, name):
     assert st["blocks"] > st["fallback_blocks"] >= 0
 
 
+def _random_cut(tree, rng, splits: int) -> np.ndarray:
+    """A cut of ``tree`` refined from the root at ``splits`` random inner nodes."""
+    cut = [tree.root]
+    for _ in range(splits):
+        inner = [i for i, c in enumerate(cut) if tree.left[c] >= 0]
+        if not inner:
+            break
+        i = inner[rng.integers(len(inner))]
+        c = cut.pop(i)
+        cut += [int(tree.left[c]), int(tree.right[c])]
+    return np.array(cut, np.int64)
+
+
+def test_meet_cut_is_the_coarsest_cut_of_the_corners():
+    """A block's meet cut (where a traversal that refines every node above all four corner
+    cuts first stops) covers every light once, is made of the corners' cut nodes, and holds
+    each of them; and each entry's traversal state names the corner's record of it (at or
+    above the corner's cut) or of the corner's cut node that holds it (below)."""
+    from lightcuts_mi.coherence.reconstruction import meet_cuts, meet_states, _Records
+    from lightcuts_mi.coherence.image_blocks import upper_trees
+    from lightcuts_mi.lighttree import build_light_tree
+
+    rng = np.random.default_rng(5)
+    n = 300
+    tree = build_light_tree("omni", rng.random((n, 3)), None, rng.random((n, 3)) + 0.1)
+    pre, span = tree.preorder().astype(np.int64), tree.subtree_sizes().astype(np.int64)
+    cuts = [_random_cut(tree, rng, int(rng.integers(0, 60))) for _ in range(6)]
+    cp = np.concatenate([np.full(c.size, i) for i, c in enumerate(cuts)])
+    nd = np.concatenate(cuts)
+    blocks = np.array([[0, 1, 2, 3], [2, 3, 4, 5], [1, 1, 1, 1], [5, 0, 3, 4]])
+    blk, node = meet_cuts(tree, cp, nd, blocks)
+    keys, _, M = upper_trees(tree, cp, nd)
+    rec = _Records(*([None] * 8), keys=keys, M=M)
+    r, below = meet_states(tree, rec, cp, nd, blocks[blk], node)
+    for b, corners in enumerate(blocks):
+        meet = node[blk == b]
+        covered = np.zeros(2 * n, np.int64)   # (depth-first positions of the leaves)
+        for m in meet:
+            covered[pre[m]:pre[m] + span[m]] += 1
+        leaves = pre[np.arange(n)]
+        assert np.all(covered[leaves] == 1), b
+        union = np.concatenate([cuts[c] for c in corners])
+        assert np.all(np.isin(meet, union)), b
+        for c in union:   # every corner cut node lies at or below a meet node
+            assert np.any((pre[meet] <= pre[c]) & (pre[c] < pre[meet] + span[meet])), (b, c)
+        for i in np.flatnonzero(blk == b):
+            for k, c in enumerate(corners):
+                m = node[i]
+                holder = [x for x in cuts[c] if pre[x] <= pre[m] < pre[x] + span[x]]
+                above = not holder or pre[holder[0]] >= pre[m]   # (at or above c's cut)
+                assert below[i, k] == (not above), (b, i, k)
+                want = c * M + (m if above else holder[0])
+                assert keys[r[i, k]] == want, (b, i, k)
+
+
 def test_reconstruction_without_interpolation_or_drops_is_a_lightcut():
-    """With both shortcuts off the traversal is the plain lightcut: one engine, so the same
-    cuts, nodes, rays and image as ``none`` on the wavefront (the other modes' engine)."""
+    """With both shortcuts off and the traversal started at the roots it is the plain
+    lightcut: the same cuts, nodes, rays and image as ``none`` on the same engine."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(32, 32))
     none, i_none = _render(scene, "none", cut_engine="wavefront")
-    old = ReconstructionCoherence.allow_drop, ReconstructionCoherence.allow_interpolation
+    R = ReconstructionCoherence
+    old = R.allow_drop, R.allow_interpolation, R.start_at_meet
     try:
-        ReconstructionCoherence.allow_drop = ReconstructionCoherence.allow_interpolation = False
-        rec, integ = _render(scene, "reconstruction")
+        R.allow_drop = R.allow_interpolation = R.start_at_meet = False
+        rec, integ = _render(scene, "reconstruction", cut_engine="wavefront")
     finally:
-        ReconstructionCoherence.allow_drop, ReconstructionCoherence.allow_interpolation = old
+        R.allow_drop, R.allow_interpolation, R.start_at_meet = old
     st = integ.stats["reconstruction"]
     assert st["interpolated_nodes"] == 0 and st["dropped_nodes"] == 0
     # (the same sums, added in another order in double precision: last-bit differences)

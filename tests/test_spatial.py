@@ -255,13 +255,33 @@ def test_footprint_cells_are_finer_where_the_pixels_are_small():
     assert np.allclose(hi - lo, (8.0 * np.exp2(lv))[:, None])
 
 
-def test_members_in_parts_give_the_same_image(monkeypatch):
-    """A batch's members searched in parts of a few start entries each (the memory cap of
-    large common cuts) give the image, rays and nodes of one search over all of them."""
+def test_shared_start_is_the_start_entries(monkeypatch):
+    """On the loop engine the members read their common cuts in place and coarsen them as
+    they load them (a SharedStart): the image, rays and nodes of the start entries made
+    and coarsened beforehand (``start_cuts``)."""
     from lightcuts_mi.coherence.spatial import SpatialCoherence
 
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
-    params = dict(VPLS, env_vpls=0)
+    params = dict(VPLS, env_vpls=0, cut_engine="loop")
+    shared, i_shared = _render(scene, "spatial", **params)
+    monkeypatch.setattr(SpatialCoherence, "shared_start", SpatialCoherence.start_cuts)
+    entries, i_entries = _render(scene, "spatial", **params)
+    sp = i_shared.stats["spatial"]
+    assert sp["coarsened_nodes"] > 0 and sp["member_nodes"] > 0
+    for k in ("shadow_rays", "nodes_evaluated"):
+        assert i_shared.stats[k] == i_entries.stats[k], k
+    assert sp["coarsened_nodes"] == i_entries.stats["spatial"]["coarsened_nodes"]
+    np.testing.assert_allclose(shared, entries, rtol=1e-5, atol=1e-6)
+
+
+def test_members_in_parts_give_the_same_image(monkeypatch):
+    """A batch's members searched in parts of a few start entries each (the memory cap of
+    the wavefront's expanded common cuts) give the image, rays and nodes of one search
+    over all of them."""
+    from lightcuts_mi.coherence.spatial import SpatialCoherence
+
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
+    params = dict(VPLS, env_vpls=0, cut_engine="wavefront")
     whole, i_whole = _render(scene, "spatial", **params)
     monkeypatch.setattr(SpatialCoherence, "MEMBER_START_ENTRIES", 5000)
     split, i_split = _render(scene, "spatial", **params)

@@ -75,7 +75,8 @@ REGISTRY: dict[str, CoherenceMode] = {m.name: m for m in (
     CoherenceMode("reconstruction", "Walter 2005 reconstruction cuts "
                   "(:mod:`lightcuts_mi.coherence.reconstruction`)",
                   {"bounded": "reconstruction:ReconstructionCoherence.for_pass"},
-                  ("block_size", "min_block", "normal_deg"), error_bounds=("node",)),
+                  ("block_size", "min_block", "normal_deg"), error_bounds=("node",),
+                  loop_engine=True),
     CoherenceMode("sharing", "image-space cut sharing (:mod:`lightcuts_mi.coherence.sharing`; "
                   "stochastic: the cut of the point nearest each block's centre)",
                   {"bounded": "sharing:CutSharingCoherence.for_pass",

@@ -14,7 +14,13 @@ how many of them are visible; if ``n`` is strictly below ``c``'s cut node ``m``,
 corner's own cluster approximation: ``G_c(j_m) V_c(j_m) I_n``, visible iff ``m`` is.
 These per-corner records (each corner's cut and its ancestors, with the sums built
 bottom-up) are built on the host once per frame; a traversal entry carries its record
-index per corner, so going down the tree is a gather. At each entry:
+index per corner, so going down the tree is a gather. As Walter et al.'s traversal, a
+pixel's refines every node strictly above all four corners' cuts without evaluating it:
+it starts at its block's *meet cut* (:func:`meet_cuts`, the coarsest cut in the union of
+the corners' cuts, with each entry's records from :func:`meet_states`), whose entries
+have no running total yet; so while a pixel's running total is below the bilinear
+interpolation of its corners' totals, the tests below are relative to that instead. At
+each entry:
 
 1. ``n`` strictly below every corner's cut -> a normal lightcut node (4.).
 2. ``n`` at or below every corner's cut, every corner sees none of its cut nodes under
@@ -35,8 +41,12 @@ index per corner, so going down the tree is a gather. At each entry:
    pixel's running total (which includes its interpolated nodes) and re-checked against
    the final totals, as every lightcut.
 
-Interpolated and dropped nodes are final (not refined). Choices/simplifications the
-paper leaves open or that a wavefront needs, and why:
+Interpolated and dropped nodes are final (not refined). On the loop engine (the
+integrator's ``cut_engine`` default) only the meet cut's entries are offered to 2. and 3.
+(``SearchPolicy.loop_start``: the lanes hold no traversal state below it; on the Room
+two thirds of the wavefront's settled nodes are there); below them the lightcut rule.
+The wavefront (``cut_engine="wavefront"``) settles the children too. Choices and
+simplifications the paper leaves open or that an engine needs, and why:
 
 * only nodes at or below every corner's cut (nodes the corners accepted as clusters)
   are interpolated or dropped; nodes above some corner's cut are evaluated with a ray
@@ -45,9 +55,10 @@ paper leaves open or that a wavefront needs, and why:
 * the pixel's own bound must be small (as for a lightcut node): without it a thin
   shadow between lit corners (a pillar's) was interpolated as lit, errors up to 30x on
   single pixels. With it an interpolated or dropped node errs at most as much as a
-  lightcut node would (its bound assumes V = 1); the running total can only be lower
-  than the final one here, so the test is conservative, except where a later split
-  lowers the total (not re-checked);
+  lightcut node would (its bound assumes V = 1), relative to the pixel's running total
+  or its corners' interpolated one: the latter errs where the pixel is darker than its
+  corners (a shadow none of them sees), and neither is re-checked where a later split
+  lowers the total;
 * the agreement test is relative to the pixel's running total (a lightcut-style node
   criterion); relative to the node itself interpolation almost never passes on nearby area lights (G varies by more than 2% across a block);
 * "occluded" at a corner is the cut's visibility flag (a representative behind the
@@ -72,6 +83,7 @@ from ..cutsearch import CutSearch, SearchPolicy
 from ..shading import ShadingPoints
 from ..vpls import geometry
 from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, upper_trees
+from .spatial import expand_csr
 
 
 @dataclass
@@ -90,6 +102,60 @@ class _Records:
     node: "mi.UInt32" = None    #: the record's node
     g_at: "mi.Color3f" = None   #: est / M_c(j_node): the corner's G V I of the node
     m_pos: "mi.Bool" = None     #: mean M_c(j_node) > 0
+    keys: np.ndarray = None     #: (host) ``corner * M + node`` of every record, sorted
+    M: int = 0
+
+
+def meet_cuts(host, cp: np.ndarray, nd: np.ndarray, block_corners: np.ndarray):
+    """Per block (rows of ``block_corners``: its 4 corner ids), the coarsest cut in the
+    union of its corners' cuts (``cp``, ``nd``: the corner and node of every corner cut
+    entry): the union's nodes with no ancestor in the union. A traversal from the roots
+    refines every node strictly above all four corners' cuts without evaluating it (as
+    Walter et al. 2005 do), so it reaches exactly this cut first. Returns the block and
+    node of each entry, sorted by block and depth-first position (host arrays)."""
+    pre = host.preorder().astype(np.int64)
+    end = pre + host.subtree_sizes().astype(np.int64)
+    n_corners = int(cp.max()) + 1 if cp.size else 0
+    o = np.lexsort((pre[nd], cp))
+    nd_s = nd[o]
+    coff = np.concatenate([[0], np.cumsum(np.bincount(cp, minlength=n_corners))])
+    rows = block_corners.ravel()
+    cnt = coff[rows + 1] - coff[rows]
+    total = int(cnt.sum())
+    blk = np.repeat(np.repeat(np.arange(block_corners.shape[0]), 4), cnt)
+    at = np.repeat(coff[rows] - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
+    node = nd_s[at]
+    span = 2 * host.n_lights   # (> every depth-first position: blocks apart)
+    pk, ek = blk * span + pre[node], blk * span + end[node]
+    o2 = np.argsort(pk, kind="stable")
+    blk, node, pk, ek = blk[o2], node[o2], pk[o2], ek[o2]
+    # a node is in the meet iff no earlier node (a smaller depth-first position: an
+    # ancestor, or the same node from another corner) of its block holds it
+    before = np.concatenate([[-1], np.maximum.accumulate(ek)[:-1]]) if total else ek
+    keep = pk >= before
+    return blk[keep], node[keep]
+
+
+def meet_states(host, rec: "_Records", cp: np.ndarray, nd: np.ndarray, corners: np.ndarray,
+                node: np.ndarray) -> tuple:
+    """Per meet entry (``node``, of a block with corner ids ``corners``: (n, 4)), its record
+    per corner and whether it lies strictly below that corner's cut (the traversal state
+    of :class:`ReconstructionPolicy`): the record of (corner, node) where the node is at
+    or above the corner's cut, else that of the corner's cut node holding it."""
+    pre = host.preorder().astype(np.int64)
+    span = 2 * host.n_lights
+    cut_key = np.sort(cp * span + pre[nd])
+    cut_node = nd[np.lexsort((pre[nd], cp))]
+    r, b = np.zeros(corners.shape, np.int64), np.zeros(corners.shape, bool)
+    for c in range(4):
+        key = corners[:, c] * rec.M + node
+        i = np.minimum(np.searchsorted(rec.keys, key), rec.keys.size - 1)
+        found = rec.keys[i] == key
+        j = np.searchsorted(cut_key, corners[:, c] * span + pre[node], side="right") - 1
+        holder = corners[:, c] * rec.M + cut_node[np.maximum(j, 0)]
+        r[:, c] = np.where(found, i, np.searchsorted(rec.keys, holder))
+        b[:, c] = ~found
+    return r, b
 
 
 def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
@@ -100,19 +166,31 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     nv = np.zeros(R, np.int64)
     ncut = np.zeros(R, np.int64)
     ci = np.searchsorted(keys, cp * M + nd)
-    np.add.at(acc, ci, gvi)
-    np.add.at(nv, ci, vis.astype(np.int64))
-    np.add.at(ncut, ci, 1)
+
+    def add(at, w, minlength=R):   # (np.add.at, as a histogram: many times faster)
+        return np.bincount(at, weights=w, minlength=minlength)
+
+    for k in range(3):
+        acc[:, k] += add(ci, gvi[:, k])
+    nv += add(ci, vis.astype(np.float64)).astype(np.int64)
+    ncut += np.bincount(ci, minlength=R)
     gvr = np.zeros(R)
     gvr[ci] = gv
     depth = host.depth.astype(np.int64)[n]
     parent = host.parent.astype(np.int64)
+    # bottom-up, a depth at a time: each record's sums into its parent's (the records of
+    # a depth sorted once)
+    prec = np.searchsorted(keys, c * M + np.maximum(parent[n], 0))   # each one's parent
+    by_depth = np.argsort(depth, kind="stable")
+    ends = np.searchsorted(depth[by_depth], np.arange(int(depth.max()) + 2 if R else 1))
     for d in range(int(depth.max()) if R else 0, 0, -1):
-        idx = np.flatnonzero(depth == d)
-        pi = np.searchsorted(keys, c[idx] * M + parent[n[idx]])
-        np.add.at(acc, pi, acc[idx])
-        np.add.at(nv, pi, nv[idx])
-        np.add.at(ncut, pi, ncut[idx])
+        idx = by_depth[ends[d]:ends[d + 1]]
+        pi = prec[idx]
+        u, inv = np.unique(pi, return_inverse=True)
+        for k in range(3):
+            acc[u, k] += add(inv, acc[idx, k], u.size)
+        nv[u] += add(inv, nv[idx], u.size).astype(np.int64)
+        ncut[u] += add(inv, ncut[idx], u.size).astype(np.int64)
     own = np.arange(R)
     inner = ~is_cut
     left, right = own.copy(), own.copy()
@@ -123,7 +201,8 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     root = np.minimum(root, max(R - 1, 0))
     return _Records(vec3(mi.Color3f, acc), from_numpy(mi.Float, gvr),
                     u32(nv), u32(ncut),
-                    from_numpy(mi.Bool, is_cut), u32(left), u32(right), u32(root), u32(c), u32(n))
+                    from_numpy(mi.Bool, is_cut), u32(left), u32(right), u32(root), u32(c), u32(n),
+                    keys=keys, M=M)
 
 
 def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
@@ -141,6 +220,10 @@ class ReconstructionCoherence(ImageCoherence):
 
     allow_drop = True           #: False: never drop nodes (for tests / ablations)
     allow_interpolation = True  #: False: never interpolate
+    #: False: the interior pixels' traversals start at the roots and evaluate the nodes
+    #: above every corner's cut (an ablation); True: at their block's meet cut
+    #: (:func:`meet_cuts`), as Walter et al. 2005's traversal reaches it
+    start_at_meet = True
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
                  height: int, batch_points: int):
@@ -186,6 +269,22 @@ class ReconstructionCoherence(ImageCoherence):
             dr.eval(rec.g_at, rec.m_pos)
             self._records[kind] = rec
         self._block_cid = self.pixel_corner[leaves.corners]
+        self._meet = {}
+        if not self.start_at_meet:
+            return
+        ok = np.flatnonzero(leaves.ok & np.all(self._block_cid >= 0, axis=1))
+        n_leaves = leaves.ok.size
+        for kind, tree in self.search.trees.items():
+            cp, nd = self.corner_cuts(kind)[:2]
+            if not cp.size or not ok.size:
+                continue
+            corners = self._block_cid[ok]
+            blk, node = meet_cuts(tree.host, cp, nd, corners)
+            r, b = meet_states(tree.host, self._records[kind], cp, nd, corners[blk], node)
+            off = np.concatenate([[0], np.cumsum(np.bincount(ok[blk], minlength=n_leaves))])
+            self._meet[kind] = (off, u32(node), *(u32(r[:, c]) for c in range(4)),
+                                *(u32(b[:, c]) for c in range(4)))
+            self.stats["meet_entries"] = self.stats.get("meet_entries", 0) + int(node.size)
 
     def _shade_interior(self, pts, leaf, pix):
         lv = self.leaves
@@ -193,9 +292,24 @@ class ReconstructionCoherence(ImageCoherence):
         u = (x - lv.x0[leaf]) / np.maximum(lv.x1[leaf] - lv.x0[leaf], 1)
         v = (y - lv.y0[leaf]) / np.maximum(lv.y1[leaf] - lv.y0[leaf], 1)
         w = np.stack([(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v], 1)
+        start, states = None, None
+        if self._meet:   # each pixel starts at its block's meet cut, with its traversal state
+            start, states = {}, {}
+            for kind, (off, nodes, *rb) in self._meet.items():
+                rank, node, _, *more = expand_csr(off, nodes, leaf, *rb)
+                start[kind] = (rank, node)
+                states[kind] = {**{f"r{c}": more[c] for c in range(4)},
+                                **{f"b{c}": more[4 + c] != 0 for c in range(4)}}
+            roots = self.search.start_entries(pts.count)   # (a kind no corner cut holds)
+            start.update({k: v for k, v in roots.items() if k not in start})
+        expect = None
+        if self._meet:   # (their running totals start at 0: the corners' totals, bilinear)
+            tc = self._corner_radiance().mean(axis=1)[self._block_cid[leaf]]
+            expect = from_numpy(mi.Float, (w * tc).sum(axis=1).astype(np.float32))
         policy = ReconstructionPolicy(self.search, self._records, w, self._block_cid[leaf],
-                                      self.allow_drop, self.allow_interpolation)
-        res = self.run(pts, policy=policy)
+                                      self.allow_drop, self.allow_interpolation, states,
+                                      expect)
+        res = self.run(pts, start=start, policy=policy)
         for k, v in policy.counts.items():
             self.stats[k] += int(v[0])
         self.stats["evaluated_nodes"] += res.counters["nodes_evaluated"]
@@ -212,9 +326,17 @@ class ReconstructionPolicy(SearchPolicy):
     stateful = settles = True
 
     def __init__(self, search: CutSearch, records: dict, weights: np.ndarray,
-                 corners: np.ndarray, allow_drop: bool = True, allow_interpolation: bool = True):
-        """``weights``, ``corners``: (P, 4) bilinear weights and corner ids per pixel."""
+                 corners: np.ndarray, allow_drop: bool = True, allow_interpolation: bool = True,
+                 start_states: dict | None = None, expect=None):
+        """``weights``, ``corners``: (P, 4) bilinear weights and corner ids per pixel;
+        ``start_states``: kind -> the state of each start entry (their meet cuts'), None:
+        the search starts at the roots; ``expect``: per pixel, the total its tests are
+        relative to while its running total is lower (None: the running total)."""
         self.search, self.records = search, records
+        self.start_states, self.expect = start_states, expect
+        #: from the meet cuts the loop engine runs it: the start entries are where the
+        #: settled nodes are (below them the lightcut rule; the wavefront settles there too)
+        self.loop_start = start_states is not None
         self.wts = [from_numpy(mi.Float, weights[:, c]) for c in range(4)]
         self.cids = [u32(corners[:, c]) for c in range(4)]
         self.allow_drop, self.allow_interpolation = allow_drop, allow_interpolation
@@ -224,6 +346,8 @@ class ReconstructionPolicy(SearchPolicy):
                        "below_nodes": mi.UInt32(0), "shadow_rays_saved": mi.UInt32(0)}
 
     def start_state(self, kind, point, node):
+        if self.start_states is not None and kind in self.start_states:
+            return self.start_states[kind]
         rec = self.records[kind]
         out = {f"r{c}": dr.gather(mi.UInt32, rec.root, dr.gather(mi.UInt32, self.cids[c], point))
                for c in range(4)}
@@ -242,7 +366,18 @@ class ReconstructionPolicy(SearchPolicy):
             out[f"b{c}"] = b | cut
         return out
 
-    def settle(self, kind, pts, pdata, point, node, state, total):
+    def settle(self, kind, pts, pdata, point, node, state, total, start=False):
+        final, est, masks = self.settle_lanes(kind, pts, pdata, point, node, state,
+                                              dr.gather(mi.Float, total, point), start)
+        for k, m in masks.items():
+            self.counts[k] += mi.UInt32(dr.count(m))
+        return final, est
+
+    def settle_lanes(self, kind, pts, pdata, point, node, state, total, start=False,
+                     err=None):
+        """:meth:`settle` of entries whose point's running total (mean RGB) is ``total``
+        (one per entry: a loop's lanes too); ``err``: their bounds if known. Returns
+        (settled, estimate, the masks :attr:`counts` counts)."""
         s, rec, eps = self.search, self.records[kind], self.eps
         tree = s.trees[kind]
         I = dr.gather(mi.Color3f, tree.intensity, node)
@@ -269,22 +404,26 @@ class ReconstructionPolicy(SearchPolicy):
             lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
             interp += dr.gather(mi.Float, self.wts[c], point) * g
         drop = cand & occ_all & at_below & self.allow_drop
-        tot_p = dr.gather(mi.Float, total, point)
+        tot_p = total
+        if self.expect is not None:
+            tot_p = dr.maximum(tot_p, dr.gather(mi.Float, self.expect, point))
         agree = hi - lo <= eps * tot_p
         do_int = cand & at_below & ~occ_all & vis_all & (lo > 0) & agree & \
             self.allow_interpolation
         # the pixel's own bound (V_up = 1) within the threshold of its running total: an
         # interpolated (or dropped) node then errs at most as a lightcut node
-        ok = s.bound(tree, pdata, point, node) <= eps * tot_p
+        if err is None:
+            err = s.bound(tree, pdata, point, node)
+        ok = err <= eps * tot_p
         do_int &= ok
         drop &= ok
         # rays saved: settled nodes whose representative has M G > 0 and is not the
-        # parent's (whose visibility a child reuses)
-        parent = dr.gather(mi.UInt32, tree.parent, node)
-        fresh = (node == tree.root) | (j != dr.gather(mi.UInt32, tree.rep, parent))
-        cnt = self.counts
-        cnt["shadow_rays_saved"] += mi.UInt32(dr.count((drop | do_int) & act & fresh))
-        cnt["interpolated_nodes"] += mi.UInt32(dr.count(do_int))
-        cnt["dropped_nodes"] += mi.UInt32(dr.count(drop))
-        cnt["below_nodes"] += mi.UInt32(dr.count(below_all))
-        return drop | do_int, dr.select(do_int, M * interp, 0.0)
+        # parent's (whose visibility a child reuses); every start entry's costs a ray
+        fresh = mi.Bool(True)
+        if not start:
+            parent = dr.gather(mi.UInt32, tree.parent, node)
+            fresh = (node == tree.root) | (j != dr.gather(mi.UInt32, tree.rep, parent))
+        masks = {"shadow_rays_saved": (drop | do_int) & act & fresh,
+                 "interpolated_nodes": do_int, "dropped_nodes": drop,
+                 "below_nodes": below_all}
+        return drop | do_int, dr.select(do_int, M * interp, 0.0), masks

@@ -42,9 +42,10 @@
        visible in the representative's totals (likewise ``common_cut_relax`` > 1).
     4. **Members** (with adjustments, the representative too) start their own search from
        the common cut of their cluster and refine with their own bounds (a second search
-       of the same engine, over batches that hold members only; on the loop engine the
-       common cut is loaded into each member's heap), so every point keeps the lightcut
-       error guarantee.
+       of the same engine, over batches that hold members only; on the loop engine each
+       member reads its cluster's common cut where it is, a
+       :class:`~lightcuts_mi.cutsearch.SharedStart`, and loads it into its heap,
+       coarsened as it is loaded), so every point keeps the lightcut error guarantee.
 
     Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
     points; nodes and rays of the representatives' searches (``rep_*``), the singletons'
@@ -78,7 +79,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..cutsearch import CutResult, CutSearch, SearchPolicy, over_cut
+from ..cutsearch import NO_MERGE, CutResult, CutSearch, SearchPolicy, SharedStart, over_cut
 from ..arrays import concat, from_numpy, host3, index_range, scatter, scatter_add, u32, vec3
 from ..bounds import dist2_to_box
 from ..shading import ShadingPoints, light_terms, occluded
@@ -483,7 +484,8 @@ class SpatialCoherence(CoherenceStrategy):
                     lo, hi = self.grid.cell_bounds(cl.cell[m])
                     cell = (vec3(mi.Point3f, lo), vec3(mi.Point3f, hi))
                 policy = CommonCutAdjustments(s, probe, cell)
-            res = self.run(pts.take(u32(r)), keep_cuts=True, policy=policy,
+            # (the cuts of the representatives only, the first m.size points of r)
+            res = self.run(pts.take(u32(r)), keep_cuts=int(m.size), policy=policy,
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
             self._rep_total[a:a + m.size] = np.asarray(res.radiance_mean())[:m.size]
             if exact and not share:
@@ -492,13 +494,10 @@ class SpatialCoherence(CoherenceStrategy):
             else:
                 st["rep_nodes"] += res.counters["nodes_evaluated"]
                 st["rep_rays"] += res.counters["shadow_rays"]   # (0 for stochastic cuts)
-            for k, e in res.cuts.items():   # the representatives' cuts only
+            for k, e in res.cuts.items():   # the representatives' cuts
                 if not e.count:
                     continue
-                rep = dr.compress(e.point < dr.opaque(mi.UInt32, m.size))
-                if not dr.width(rep):   # (all the singles': Dr.Jit refuses empty gathers)
-                    continue
-                rp, nd = dr.gather(mi.UInt32, e.point, rep), dr.gather(mi.UInt32, e.node, rep)
+                rp, nd = e.point, e.node
                 if not res.depth_first:   # (the wavefront's cuts)
                     o2 = np.lexsort((self._preorder(k)[np.asarray(nd, np.int64)],
                                      np.asarray(rp, np.int64)))
@@ -513,10 +512,11 @@ class SpatialCoherence(CoherenceStrategy):
                 self._rep_share(res, 0, r.size)
         if not share:
             self._done[pos[roots if exact else singles]] = True
+        self._shared = {}
         for k, (rp, nd) in parts.items():
             if rp:
-                self.common_cuts[k], self._pairs[k] = self._csr(k, concat(rp), concat(nd),
-                                                                multi.size)
+                self.common_cuts[k], self._pairs[k], self._shared[k] = \
+                    self._csr(k, concat(rp), concat(nd), multi.size)
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
@@ -524,9 +524,11 @@ class SpatialCoherence(CoherenceStrategy):
     def _csr(self, kind: str, rp, nd, n_clusters: int) -> tuple:
         """The common cuts of one kind as CSR arrays from their entries (cluster ``rp``,
         node ``nd``; per cluster in depth-first order: two siblings of a cut are adjacent):
-        offsets per cluster on the host, the nodes on the device; and their sibling pairs
+        offsets per cluster on the host, the nodes on the device; their sibling pairs
         (the candidates of :meth:`_coarsen`) likewise: per pair, the position of the left
-        sibling in its cluster's cut, and the parent."""
+        sibling in its cluster's cut, and the parent; and the cuts as the loop engine
+        reads them (a :class:`~lightcuts_mi.cutsearch.SharedStart`'s ``(offsets, nodes,
+        merge)``, all on the device)."""
         def offsets(index) -> np.ndarray:   # (on the host: a device histogram's expanded
             # reduction takes the cluster count as a literal, a new kernel per frame)
             count = np.bincount(np.asarray(index, np.int64), minlength=n_clusters)
@@ -537,8 +539,9 @@ class SpatialCoherence(CoherenceStrategy):
         n = dr.width(nd)
         no_pairs = (np.zeros(n_clusters + 1, np.int64), dr.zeros(mi.UInt32, 0),
                     dr.zeros(mi.UInt32, 0))
+        merge = dr.full(mi.UInt32, NO_MERGE, n)
         if n < 2:
-            return (off, nd), no_pairs
+            return (off, nd), no_pairs, (u32(off), nd, merge)
         tree = self.search.trees[kind]
         i = dr.arange(mi.UInt32, n - 1)
         n0, n1 = dr.gather(mi.UInt32, nd, i), dr.gather(mi.UInt32, nd, i + 1)
@@ -548,12 +551,13 @@ class SpatialCoherence(CoherenceStrategy):
             (dr.gather(mi.UInt32, tree.left, par) == n0) & (n0 != n1)
         at = dr.compress(pair)
         if not dr.width(at):
-            return (off, nd), no_pairs
+            return (off, nd), no_pairs, (u32(off), nd, merge)
         prp = dr.gather(mi.UInt32, rp, at)
         pos = at - dr.gather(mi.UInt32, u32(off[:-1]), prp)
         out = (offsets(prp), pos, dr.gather(mi.UInt32, par, at))
-        dr.eval(out[1:])
-        return (off, nd), out
+        dr.scatter(merge, out[2], at)
+        dr.eval(out[1:], merge)
+        return (off, nd), out, (u32(off), nd, merge)
 
     def _preorder(self, kind: str) -> np.ndarray:
         if kind not in self._pre:
@@ -576,13 +580,27 @@ class SpatialCoherence(CoherenceStrategy):
         st["singleton_nodes"] += int(nodes[n_reps:n].sum())
         st["singleton_rays"] += int(rays[n_reps:n].sum())
 
-    def start_cuts(self, cuts: np.ndarray, mpts: ShadingPoints, coarsen: bool = True):
+    def shared_start(self, cuts: np.ndarray, mpts: ShadingPoints) -> tuple:
+        """The start of a batch of members ``mpts`` on the loop engine: their common cuts
+        (``cuts``, as in :meth:`start_cuts`) read in place, coarsened by the loop as they
+        are loaded (the rule of :meth:`_coarsen`; not with ``coarsen_start_cuts=false``).
+        Returns a :class:`~lightcuts_mi.cutsearch.SharedStart` and no point data."""
+        for off, _ in self.common_cuts.values():
+            self.stats["nodes_saved"] += max(int((off[cuts + 1] - off[cuts]).sum())
+                                             - mpts.count, 0)
+        expect = from_numpy(mi.Float, self._rep_total[cuts].astype(np.float32)) \
+            if self.opts.coarsen else None
+        return SharedStart(u32(cuts), self._shared, expect), None
+
+    def start_cuts(self, cuts: np.ndarray, mpts: ShadingPoints, coarsen: bool = True,
+                   count: bool = True):
         """Start entries of a batch of members ``mpts``: the common cut of each one
         (``cuts``: their indices into :attr:`common_cuts`, their :attr:`common_cut_of`),
         coarsened where the member's own bounds allow (:meth:`_coarsen`; not with
         ``coarsen=False`` or ``coarsen_start_cuts=false``). Returns them (kind -> (point,
         node): the member's rank in ``mpts`` and the node of each entry) and the members'
-        point data if the coarsening made it."""
+        point data if the coarsening made it. ``count``: add to the statistics
+        (``nodes_saved``, ``coarsened_nodes``)."""
         s = self.search
         local = cuts
         start = {}
@@ -592,10 +610,11 @@ class SpatialCoherence(CoherenceStrategy):
             off, nodes = self.common_cuts[kind]   # every common cut covers every tree
             rank, node, first = expand_csr(off, nodes, local)
             if coarsen:
-                rank, node = self._coarsen(kind, pdata, local, rank, node, first)
+                rank, node = self._coarsen(kind, pdata, local, rank, node, first, count)
             start[kind] = (rank, node)
             # a search from the roots evaluates 2C - 1 nodes to reach a C-node cut
-            self.stats["nodes_saved"] += max(dr.width(rank) - mpts.count, 0)
+            if count:
+                self.stats["nodes_saved"] += max(dr.width(rank) - mpts.count, 0)
         return start, pdata
 
     def _member_parts(self, cuts: np.ndarray) -> list:
@@ -613,7 +632,7 @@ class SpatialCoherence(CoherenceStrategy):
         bounds = np.unique(np.concatenate([[0], cut, [cuts.size]]))
         return [slice(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:]) if b1 > b0]
 
-    def _coarsen(self, kind: str, pdata: dict, local, rank, node, first):
+    def _coarsen(self, kind: str, pdata: dict, local, rank, node, first, count=True):
         """A member's start cut, coarsened before any ray is traced: two sibling nodes of
         its common cut whose parent's bound at the member is within the threshold of the
         representative's total (the member's guess of its own) are replaced by the
@@ -642,7 +661,8 @@ class SpatialCoherence(CoherenceStrategy):
         idx = dr.compress(keep)
         out = dr.gather(mi.UInt32, rank, idx), dr.gather(mi.UInt32, node, idx)
         dr.eval(out)
-        self.stats["coarsened_nodes"] += dr.width(m)
+        if count:
+            self.stats["coarsened_nodes"] += dr.width(m)
         return out
 
     def _shade(self, pts: ShadingPoints) -> CutResult:
@@ -661,21 +681,34 @@ class SpatialCoherence(CoherenceStrategy):
                 sum(dr.width(p) for p, _ in start.values())
             return self.estimate(pts, start)
         cuts = self.common_cut_of[a:a + pts.count][todo]
-        for part in self._member_parts(cuts):
+        shared = s.engine == "loop"   # (the common cuts read in place: one search a batch)
+        parts = ([slice(0, todo.size)] if todo.size else []) if shared else \
+            self._member_parts(cuts)
+        for part in parts:
             mpts = pts.take(u32(todo[part]))
-            start, pdata = self.start_cuts(cuts[part], mpts)
+            start, pdata = self.shared_start(cuts[part], mpts) if shared else \
+                self.start_cuts(cuts[part], mpts)
             res = self.run(mpts, start=start, pdata=pdata)
             st["member_searches"] += 1
             st["member_nodes"] += res.counters["nodes_evaluated"]
             st["member_rays"] += res.counters["shadow_rays"]
+            st["coarsened_nodes"] += res.counters.get("start_coarsened", 0)
             idx = u32(todo[part])
             for f in out:
                 scatter(out[f], getattr(res, f), idx)
             # over-cut events, counted on every OVER_CUT_STRIDE-th member (a parent bound
-            # per start entry costs as much as the members' own bounds) and scaled
+            # per start entry costs as much as the members' own bounds) and scaled, of
+            # the start cut each member loaded (shared: made again for those members)
             sample = np.arange(0, mpts.count, self.OVER_CUT_STRIDE)
-            sub = {k: _select_points(p_, n_, sample, mpts.count) for k, (p_, n_) in start.items()}
-            ov = np.asarray(over_cut(s, mpts, sub, res.radiance_mean()))[sample]
+            total = dr.gather(mi.Float, res.radiance_mean(), u32(sample))
+            if shared:
+                sub_pts = mpts.take(u32(sample))
+                sub = self.start_cuts(cuts[part][sample], sub_pts, count=False)[0]
+                ov = np.asarray(over_cut(s, sub_pts, sub, total))
+            else:
+                sub = {k: _select_points(p_, n_, sample, mpts.count)
+                       for k, (p_, n_) in start.items()}
+                ov = np.asarray(over_cut(s, mpts, sub, res.radiance_mean()))[sample]
             st["over_cut_events"] += int((ov > 0).sum()) * self.OVER_CUT_STRIDE
             st["over_cut_nodes"] += int(ov.sum()) * self.OVER_CUT_STRIDE
             st["over_cut_sampled_points"] += int(sample.size)

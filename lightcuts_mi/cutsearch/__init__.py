@@ -26,14 +26,14 @@ module              what
 The integrator chooses the engine (``cut_engine``) when it makes the search, and reports
 it in ``stats["cut_engine"]``; a search with a policy runs on the wavefront.
 """
-from .cut import (COUNTERS, CutResult, DeviceTree, Entries, accumulator_width, concat_entries,
-                  fold, new_counters, unpad)
+from .cut import (COUNTERS, NO_MERGE, CutResult, DeviceTree, Entries, SharedStart,
+                  accumulator_width, concat_entries, fold, new_counters, unpad)
 from .loop import (LOOP_MAX_CUT, heap_push, heap_replace_top, heap_sum, loop_work_units,
                    put_children, split_top)
 from .rule import ERROR_BOUNDS, MIN_SCALE, cutoff, lane_rule, lowered_scale
 from .search import CutSearch, SearchPolicy, over_cut, unbounded_names
 
-__all__ = ["COUNTERS", "CutResult", "DeviceTree", "Entries", "accumulator_width",
+__all__ = ["COUNTERS", "NO_MERGE", "CutResult", "DeviceTree", "Entries", "SharedStart", "accumulator_width",
            "concat_entries", "fold", "new_counters", "unpad", "LOOP_MAX_CUT", "heap_push",
            "heap_replace_top", "heap_sum", "loop_work_units", "put_children", "split_top",
            "ERROR_BOUNDS", "MIN_SCALE", "cutoff", "lane_rule", "lowered_scale", "CutSearch",

@@ -84,6 +84,38 @@ class Entries:
                        g(self.vis), {k: g(v) for k, v in self.state.items()})
 
 
+#: :attr:`SharedStart.cuts`' ``merge`` value of an entry that starts no sibling pair
+NO_MERGE = 0xFFFFFFFF
+
+
+@dataclass
+class SharedStart:
+    """Start cuts that groups of points share (a spatial cluster's common cut), read by
+    the loop engine where they are, with no (point, node) entry per point: per kind, the
+    cuts as CSR rows on the device, ``(offsets, nodes, merge)`` (``offsets``: rows + 1;
+    a row's nodes in depth-first order; ``merge``: per entry, the parent of the sibling
+    pair it is the left node of, else :data:`NO_MERGE`), and per point its ``row``.
+
+    With ``expect`` (per point, the total it expects: its representative's), a lane
+    loads a pair's parent in place of the pair where the parent's bound at the point is
+    within the threshold of ``expect``: the start cut coarsened, before any ray."""
+
+    row: "mi.UInt32"
+    cuts: dict
+    expect: "mi.Float" = None
+
+    def take(self, idx) -> "SharedStart":
+        """The start of the points ``idx``."""
+        g = lambda v: None if v is None else dr.gather(type(v), v, idx)  # noqa: E731
+        return SharedStart(g(self.row), self.cuts, g(self.expect))
+
+    def entries(self, kind: str) -> int:
+        """The start entries of the points in the tree of ``kind`` (before coarsening)."""
+        off = self.cuts[kind][0]
+        return int(dr.sum(dr.gather(mi.UInt32, off, self.row + 1) -
+                          dr.gather(mi.UInt32, off, self.row))[0]) if dr.width(self.row) else 0
+
+
 @dataclass
 class CutResult:
     """Per-point results of a search, plus the final cuts when asked for."""

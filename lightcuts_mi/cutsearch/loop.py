@@ -21,12 +21,13 @@ import numpy as np
 
 from ..arrays import concat, index_range, mean_rgb, scatter_add, u32
 from ..shading import ShadingPoints, light_terms, occluded
-from .cut import CutResult, Entries, concat_entries, fold, new_counters
+from .cut import NO_MERGE, CutResult, Entries, SharedStart, concat_entries, fold, new_counters
 from .rule import lane_rule
 
 
 def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
-                start: dict | None = None, keep_cuts: bool = False) -> CutResult:
+                start: dict | SharedStart | None = None,
+                keep_cuts: bool | int = False, policy=None) -> CutResult:
     """Walter's search as one Dr.Jit loop over the points (``engine="loop"``): the same
     rules as :meth:`search` without a policy, and no (point, node) arrays in memory
     but the start cut's and the kept cuts'.
@@ -36,8 +37,10 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
     bound of (bound, slot) over the nodes whose bound is above 0 (the leaves are in
     the cut's total and size but not in the heap). The lane first loads its start cut
     (``start``: kind -> (point, node) arrays, the entries of a point contiguous and the
-    points in ascending order, as :meth:`start_entries` and a spatial cluster's common
-    cut give them; default the roots) and evaluates each entry, in the loop's kernel. An
+    points in ascending order, as :meth:`start_entries` gives them; or a
+    :class:`~.cut.SharedStart`, the common cuts of spatial clusters read in place and
+    coarsened as they are loaded; default the roots) and evaluates each entry, in the
+    loop's kernel. An
     iteration then pops the largest bound and, while it is above the cutoff
     (``error_bound="node"``; with ``"total"``: while the heap's bounds sum to more
     than ``eps`` times the total and the largest is above ``MIN_SCALE`` times that)
@@ -45,9 +48,10 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
     takes its parent's slot, the right one the next free one; the child with the
     parent's representative reuses its ``M G V``, the other costs one BSDF evaluation
     and one shadow ray. The children's terms are evaluated per tree on the lanes of
-    that tree's kind (one shadow ray per iteration for all of them). ``keep_cuts``:
-    the lanes write their slots out at the end of the same kernel (``max_cut_size +
-    2`` entries per point, in chunks of at most :data:`LOOP_KEEP_ENTRIES`), sorted by
+    that tree's kind (one shadow ray per iteration for all of them). ``keep_cuts``
+    (True, or a count n: the cuts of the first n points only): the lanes write their
+    slots and bounds out at the end of the same kernel (``max_cut_size + 2`` entries per
+    point, in chunks of at most :data:`LOOP_KEEP_ENTRIES`), sorted by
     kind and depth-first position (:meth:`_depth_first`), and
     :attr:`CutResult.cuts` holds them as :meth:`search` does, the entries of each kind
     in ascending order of point and depth-first position (``depth_first``: two
@@ -60,7 +64,13 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
     ``loop_lane_iterations`` (the lanes' iterations, summed), ``loop_lane_slots``
     (lanes times the batch's iterations) and ``loop_packet_slots`` (per SIMD packet of
     :data:`LOOP_PACKET` lanes, lanes times the packet's iterations): lane utilization
-    is iterations over slots."""
+    is iterations over slots.
+
+    ``policy``: a :class:`~.search.SearchPolicy` with ``loop_start`` (reconstruction
+    cuts): each start entry, with its state (:meth:`~.search.SearchPolicy.start_state`),
+    is first offered to :meth:`~.search.SearchPolicy.settle_lanes`; a settled entry is
+    a final cut node with the policy's estimate, no ray and no bound, the others are
+    evaluated; below the start cut the lightcut rule alone (no state in the slots)."""
     P = pts.count
     if P == 0:   # (Dr.Jit refuses gathers with empty index arrays)
         return CutResult.empty(new_counters())
@@ -70,17 +80,25 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
         raise ValueError(f"search_loop: at most 4 light kinds of 2^28 nodes each and "
                          f"max_cut_size <= {LOOP_MAX_CUT}")
     pdata = cs.point_data(pts) if pdata is None else pdata
+    keep = P if keep_cuts is True else min(int(keep_cuts), P)
     chunk = max(LOOP_KEEP_ENTRIES // (cs.max_cut_size + 2), LOOP_PACKET)
-    if not keep_cuts or P <= chunk:
-        return _loop(cs, pts, pdata, start, keep_cuts)
-    # kept cuts take max_cut_size + 2 entries a point: chunks of points
+    if keep <= chunk:
+        return _loop(cs, pts, pdata, start, keep, policy)
+    if policy is not None:
+        raise ValueError("search_loop: a policy's search keeps no cuts")
+    # kept cuts take max_cut_size + 2 entries a point: chunks of the points kept (the
+    # others in one more)
     parts, counters = [], new_counters()
-    bounds = {k: np.asarray(p_, np.int64) for k, (p_, _) in (start or {}).items()}
-    for a in range(0, P, chunk):
-        n = min(chunk, P - a)
+    shared = isinstance(start, SharedStart)
+    bounds = {} if shared else \
+        {k: np.asarray(p_, np.int64) for k, (p_, _) in (start or {}).items()}
+    ranges = [(a, min(chunk, keep - a), min(chunk, keep - a)) for a in range(0, keep, chunk)]
+    if keep < P:
+        ranges.append((keep, P - keep, 0))
+    for a, n, n_keep in ranges:
         idx = index_range(a, n)
-        sub = None
-        if start is not None:
+        sub = start.take(idx) if shared else None
+        if start is not None and not shared:
             sub = {}
             for k, (p_, nd) in start.items():
                 lo, hi = np.searchsorted(bounds[k], [a, a + n])
@@ -88,7 +106,7 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
                 sub[k] = (dr.gather(mi.UInt32, p_, at) - dr.opaque(mi.UInt32, a),
                           dr.gather(mi.UInt32, nd, at))
         res = _loop(cs, pts.take(idx), {f: dr.gather(type(v), v, idx)
-                                         for f, v in pdata.items()}, sub, True)
+                                         for f, v in pdata.items()}, sub, n_keep)
         for e in res.cuts.values():
             e.point = e.point + dr.opaque(mi.UInt32, a)
         parts.append(res)
@@ -99,9 +117,9 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
                      cat("nodes"), {k: e for k, e in cuts.items() if e is not None},
                      counters, depth_first=True)
 
-def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
-          keep_cuts: bool) -> CutResult:
-    """:func:`loop_search` of one batch."""
+def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
+          keep: int, policy=None) -> CutResult:
+    """:func:`loop_search` of one batch; the cuts of its first ``keep`` points kept."""
     P = pts.count
     counters = new_counters()
     dr.eval(pdata)
@@ -126,17 +144,36 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
 
     # the start cut: each lane loads its point's entries (contiguous, in order) into its
     # slots and heap and evaluates them there, in the loop's kernel (no entry array)
+    # (a shared start: each point's row of the common cuts, read in place)
+    shared = isinstance(start, SharedStart)
     loads, n_start = [], dr.zeros(mi.UInt32, P)
     for ki, (kind, tree) in enumerate(cs.trees.items()):
-        sp, sn = start.get(kind, (dr.zeros(mi.UInt32, 0), None))
-        if not dr.width(sp):
-            continue
-        cnt = dr.zeros(mi.UInt32, P)
-        scatter_add(cnt, mi.UInt32(1), sp)
-        off = dr.prefix_sum(cnt)   # (exclusive)
+        merge = None
+        if shared:
+            if kind not in start.cuts:
+                continue
+            rows, sn, merge = start.cuts[kind]
+            off = dr.gather(mi.UInt32, rows, start.row)
+            cnt = dr.gather(mi.UInt32, rows, start.row + 1) - off
+        else:
+            sp, sn = start.get(kind, (dr.zeros(mi.UInt32, 0), None))
+            if not dr.width(sp):
+                continue
+            cnt = dr.zeros(mi.UInt32, P)
+            scatter_add(cnt, mi.UInt32(1), sp)
+            off = dr.prefix_sum(cnt)   # (exclusive)
         n_start += cnt
         dr.eval(off, cnt)
-        loads.append((ki, tree, sn, off, cnt))
+        st0 = None
+        if policy is not None:   # (each start entry's state, read by its lane)
+            if shared:
+                raise ValueError("search_loop: a policy starts from (point, node) entries")
+            st0 = policy.start_state(kind, sp, sn)
+            dr.eval(st0)
+        loads.append((ki, kind, tree, sn, off, cnt, merge if shared and start.expect is not None
+                      else None, st0))
+    expect = eps * dr.gather(mi.Float, start.expect, point) \
+        if shared and start.expect is not None else None
     if int(dr.max(n_start)[0]) > cs.max_cut_size:
         raise ValueError(f"search_loop: a start cut of {int(dr.max(n_start)[0])} nodes "
                          f"is larger than max_cut_size={cs.max_cut_size}")
@@ -145,34 +182,60 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
     count = dr.zeros(mi.UInt32, P)
     size = dr.zeros(mi.UInt32, P)
     rays = dr.zeros(mi.UInt32, P)
-    for ki, tree, sn, off, cnt in loads:
+    merged = dr.zeros(mi.UInt32, P)
+    # per lane, what the policy counts (its settled entries)
+    names = tuple(policy.counts) if policy is not None else ()
+    pcount = tuple(dr.zeros(mi.UInt32, P) for _ in names)
+    for ki, kind, tree, sn, off, cnt, merge, st0 in loads:
         first = dr.gather(mi.UInt32, off, point)
         n = dr.gather(mi.UInt32, cnt, point)
 
-        def lbody(i, total, acc, count, size, rays, heap, slots,
-                  ki=ki, tree=tree, sn=sn, first=first, n=n):
+        def lbody(i, total, acc, count, size, rays, merged, pcount, heap, slots,
+                  ki=ki, kind=kind, tree=tree, sn=sn, first=first, n=n, merge=merge,
+                  st0=st0):
             m = i < n
             node = dr.gather(mi.UInt32, sn, first + i, m)
+            err = dr.select(m, cs.bound(tree, pdata, point, node), 0.0)
+            fin = mi.Bool(False)
+            if st0 is not None:   # offered to the policy first
+                state = {f: dr.gather(type(v), v, first + i, m) for f, v in st0.items()}
+                fin, est_s, masks = policy.settle_lanes(
+                    kind, pts, pdata, point, node, state, mi.Float(mean_rgb(total)),
+                    True, err)
+                fin &= m
+                pcount = tuple(c + mi.UInt32(m & masks[f]) for c, f in zip(pcount, names))
+            step = mi.UInt32(1)
+            if merge is not None:   # a sibling pair whose parent is within the threshold
+                par = dr.gather(mi.UInt32, merge, first + i, m)   # of the expected total
+                pair = m & (par != NO_MERGE)
+                err_p = cs.bound(tree, pdata, point, dr.select(pair, par, node))
+                join = pair & (err_p <= expect)
+                node, err = dr.select(join, par, node), dr.select(join, err_p, err)
+                step = dr.select(join, 2, step)
+                merged += mi.UInt32(join)
             # the entry as CutSearch.evaluate makes it: the representative's M G V and
             # its shadow ray, the node's bound
             mg, ray, act = light_terms(pts, point, tree.lights,
-                                       dr.gather(mi.UInt32, tree.rep, node, m), m)
+                                       dr.gather(mi.UInt32, tree.rep, node, m), m & ~fin)
             if cs.visibility:
                 rays += mi.UInt32(act)
                 act &= ~occluded(cs.scene, ray, act)
             mgv = dr.select(act, mg, 0.0)
-            err = dr.select(m, cs.bound(tree, pdata, point, node), 0.0)
+            err = dr.select(fin, 0.0, err)   # (a settled entry is final: no bound)
             slots[0].write((node << 2) | ki, size, m)
             slots[1].write(mgv, size, m)
             count, heap = heap_push(heap, count, (err, mi.UInt32(size)), m & (err > 0))
             acc = _bound_add(acc, err, True)
             est = mgv * dr.gather(mi.Color3f, tree.intensity, node, m)
-            return (i + 1, total + mi.Color3d(est), acc, count, size + 1, rays, heap, slots)
+            if st0 is not None:
+                est = dr.select(fin, est_s, est)
+            return (i + step, total + mi.Color3d(est), acc, count, size + 1, rays, merged,
+                    pcount, heap, slots)
 
         state = dr.while_loop((dr.zeros(mi.UInt32, P), total, acc, count, size, rays,
-                               heap, slots), lambda i, *_, n=n: i < n, lbody,
+                               merged, pcount, heap, slots), lambda i, *_, n=n: i < n, lbody,
                               label="cut_load")
-        total, acc, count, size, rays, heap, slots = state[1:]
+        total, acc, count, size, rays, merged, pcount, heap, slots = state[1:]
     nodes = mi.UInt32(size)
     iters = dr.zeros(mi.UInt32, P)
 
@@ -222,18 +285,25 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
     bound = mi.Float(heap_sum(heap, count))   # (the cut's leaves have bound 0)
     radiance = mi.Color3f(total)
     kept = ()
-    if keep_cuts:   # every lane's slots, at point * K (one kernel with the loop)
-        kept = (dr.zeros(mi.UInt32, P * K), dr.zeros(mi.Color3f, P * K))
+    if keep:   # the kept lanes' slots and bounds, at point * K (one kernel with the loop)
+        kept = (dr.zeros(mi.UInt32, keep * K), dr.zeros(mi.Color3f, keep * K),
+                dr.zeros(mi.Float, keep * K))
+        mine = point < dr.opaque(mi.UInt32, keep)
 
         def xbody(i):
-            m = i < size
+            m = mine & (i < size)
             for out, buf in zip(kept, slots):
                 dr.scatter(out, buf.read(i, m), point * K + i, m)
+            h = mine & (i < count)   # (the heap holds the bounds above 0, leaves are 0)
+            dr.scatter(kept[2], heap[0].read(i, h), point * K + heap[1].read(i, h), h)
             return (i + 1,)
-        dr.while_loop((dr.zeros(mi.UInt32, P),), lambda i: i < size, xbody,
+        dr.while_loop((dr.zeros(mi.UInt32, P),), lambda i: mine & (i < size), xbody,
                       label="cut_out")
     with loop_work_units(P):
-        dr.eval(radiance, bound, size, rays, nodes, iters, limited, *kept)   # (one kernel)
+        dr.eval(radiance, bound, size, rays, nodes, iters, limited, merged, pcount,
+                *kept)   # (one kernel)
+    for f, c in zip(names, pcount):
+        policy.counts[f] += mi.UInt32(int(dr.sum(c)[0]))
     it = np.asarray(iters, np.int64)   # (in the lanes' order)
     lane_of = np.empty(P, np.int64)
     lane_of[lane_point] = np.arange(P)
@@ -250,14 +320,17 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | None,
     packet = np.arange(P) // LOOP_PACKET
     counters["loop_packet_slots"] = int(np.maximum.reduceat(it, np.arange(0, P, LOOP_PACKET))
                                         [packet].sum())
-    cuts = _kept_cuts(cs, pdata, size, K, *_depth_first(cs, size, K, *kept)) \
-        if keep_cuts else {}
+    if shared and start.expect is not None:
+        counters["start_coarsened"] = int(dr.sum(merged)[0])
+    kept_size = dr.gather(mi.UInt32, size, dr.arange(mi.UInt32, keep)) if keep else None
+    cuts = _kept_cuts(cs, kept_size, K, *_depth_first(cs, kept_size, K, *kept)) \
+        if keep else {}
     if cs.visibility:
         cs._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
     counters["shadow_rays"] = int(dr.sum(rays)[0])
     return CutResult(radiance, bound, size, rays, nodes, cuts, counters, depth_first=True)
 
-def _depth_first(cs, size, K: int, ids, mgv) -> tuple:
+def _depth_first(cs, size, K: int, ids, mgv, err) -> tuple:
     """The loop's written-out slots (``K`` per point, the first ``size`` of each in
     use) sorted per point by kind and depth-first position: a heap sort per point in
     local memory, a kernel of its own (in the loop's, it made LLVM's build 4x
@@ -267,7 +340,7 @@ def _depth_first(cs, size, K: int, ids, mgv) -> tuple:
     z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
     order = (z(mi.UInt32), z(mi.UInt32))   # a max-heap of (kind, preorder), slot
     base = dr.arange(mi.UInt32, P) * K
-    out = (dr.zeros(mi.UInt32, P * K), dr.zeros(mi.Color3f, P * K))
+    out = (dr.zeros(mi.UInt32, P * K), dr.zeros(mi.Color3f, P * K), dr.zeros(mi.Float, P * K))
 
     def push(i, n, order):
         m = i < size
@@ -286,6 +359,7 @@ def _depth_first(cs, size, K: int, ids, mgv) -> tuple:
         to = base + size - 1 - i
         dr.scatter(out[0], dr.gather(mi.UInt32, ids, at, m), to, m)
         dr.scatter(out[1], dr.gather(mi.Color3f, mgv, at, m), to, m)
+        dr.scatter(out[2], dr.gather(mi.Float, err, at, m), to, m)
         n, order = heap_replace_top(order, n, (mi.UInt32(0), mi.UInt32(0)), False, m)
         return i + 1, n, order
 
@@ -298,14 +372,15 @@ def _depth_first(cs, size, K: int, ids, mgv) -> tuple:
         dr.eval(out)
     return out
 
-def _kept_cuts(cs, pdata: dict, size, K: int, ids, mgv) -> dict:
-    """The loop's written-out slots (``K`` per point, the first ``size`` of each in
-    use) as Entries per kind, points in order (their bounds evaluated again)."""
+def _kept_cuts(cs, size, K: int, ids, mgv, err) -> dict:
+    """The loop's written-out slots and bounds (``K`` per point, the first ``size`` of
+    each in use) as Entries per kind, points in order."""
     e = dr.arange(mi.UInt32, dr.width(ids))
     pt = e // K
     idx = dr.compress(e - pt * K < dr.gather(mi.UInt32, size, pt))
-    pt, ids, mgv = idx // K, dr.gather(mi.UInt32, ids, idx), dr.gather(mi.Color3f, mgv, idx)
-    dr.eval(pt, ids, mgv)
+    pt, ids, mgv, err = (idx // K, dr.gather(mi.UInt32, ids, idx),
+                         dr.gather(mi.Color3f, mgv, idx), dr.gather(mi.Float, err, idx))
+    dr.eval(pt, ids, mgv, err)
     cuts = {}
     for ki, (kind, tree) in enumerate(cs.trees.items()):
         sel = dr.compress((ids & 3) == ki)
@@ -315,7 +390,7 @@ def _kept_cuts(cs, pdata: dict, size, K: int, ids, mgv) -> dict:
         m = dr.gather(mi.Color3f, mgv, sel)
         vis = (m.x != 0) | (m.y != 0) | (m.z != 0)
         cuts[kind] = Entries(p_, node, m, m * dr.gather(mi.Color3f, tree.intensity, node),
-                             cs.bound(tree, pdata, p_, node), vis)
+                             dr.gather(mi.Float, err, sel), vis)
         dr.eval(*cuts[kind].arrays())
     return cuts
 

@@ -12,7 +12,8 @@ import numpy as np
 from ..arrays import index_range, concat, mean_rgb, scatter, scatter_add
 from ..bounds import g_upper, has_glossy, m_upper, point_material
 from ..shading import RayClock, ShadingPoints, exact_sum, light_terms, occluded
-from .cut import CutResult, DeviceTree, Entries, accumulator_width, concat_entries, unpad
+from .cut import (CutResult, DeviceTree, Entries, SharedStart, accumulator_width, concat_entries,
+                  unpad)
 from .loop import LOOP_MAX_CUT, loop_search
 from .rule import ERROR_BOUNDS
 from .wavefront import wavefront_search
@@ -28,13 +29,15 @@ class SearchPolicy:
     * ``settles``: :meth:`settle` accepts new entries without evaluating them (no
       representative, no ray: reconstruction's interpolated and dropped nodes): they are
       final cut nodes with the given estimate and no bound;
+    * ``loop_start``: the loop engine runs it, settling the start cut's entries only
+      (:meth:`settle_lanes`; below them the lightcut rule, no state);
     * ``adjusts_bound``: :meth:`g_upper` lowers the geometric bound (a common cut's
       geometry-based adjustment);
     * ``adjusts_visibility``: :meth:`visible` may see a light that the point does not (a
       common cut's visibility-based adjustment).
     """
 
-    stateful = settles = adjusts_bound = adjusts_visibility = False
+    stateful = settles = loop_start = adjusts_bound = adjusts_visibility = False
 
     def start_state(self, kind: str, point, node) -> dict:
         return {}
@@ -45,9 +48,16 @@ class SearchPolicy:
         return {}
 
     def settle(self, kind: str, pts: ShadingPoints, pdata: dict, point, node, state: dict,
-               total: "mi.Float") -> tuple:
+               total: "mi.Float", start: bool = False) -> tuple:
         """Per new entry, whether it is accepted as is, and its estimate (Color3f);
-        ``total``: the points' running totals (mean RGB)."""
+        ``total``: the points' running totals (mean RGB); ``start``: the entries are the
+        start cut's."""
+        raise NotImplementedError
+
+    def settle_lanes(self, kind: str, pts: ShadingPoints, pdata: dict, point, node,
+                     state: dict, total, start: bool = False, err=None) -> tuple:
+        """:meth:`settle` on a loop's lanes (``loop_start``): ``total`` per lane, ``err``
+        the entries' bounds; returns (settled, estimate, masks of what it counts)."""
         raise NotImplementedError
 
     def g_upper(self, kind: str, point, x, bmin, bmax, g_up) -> "mi.Float":
@@ -207,26 +217,35 @@ class CutSearch:
 
     # ---------------------------------------------------------------- search
     def search_loop(self, pts: ShadingPoints, pdata: dict | None = None,
-                    start: dict | None = None, keep_cuts: bool = False) -> CutResult:
+                    start: dict | SharedStart | None = None,
+                    keep_cuts: bool | int = False) -> CutResult:
         """:meth:`search` on the loop engine, whatever :attr:`engine`
         (:func:`~.loop.loop_search`)."""
         return loop_search(self, pts, pdata, start, keep_cuts)
 
-    def search(self, pts: ShadingPoints, start: dict | None = None, keep_cuts: bool = False,
+    def search(self, pts: ShadingPoints, start: dict | SharedStart | None = None,
+               keep_cuts: bool | int = False,
                policy: SearchPolicy | None = None, threshold_scale: float = 1.0,
                final_check: bool = True, pdata: dict | None = None) -> CutResult:
         """Refine cuts for every point of ``pts`` under Walter's rule (:mod:`.rule`), on
         :attr:`engine`. ``start``: kind -> (point, node) arrays of a starting cut (every
         light of the kind covered once per point; the entries of a point contiguous, the
-        points in ascending order), default the roots. ``keep_cuts``: the final cuts in
-        :attr:`CutResult.cuts`. ``pdata``: the points' :meth:`point_data`, if the caller
+        points in ascending order), default the roots; on the loop engine also a
+        :class:`~.cut.SharedStart`. ``keep_cuts``: the final cuts in
+        :attr:`CutResult.cuts` (a count n: of the first n points only). ``pdata``: the
+        points' :meth:`point_data`, if the caller
         has it. A search with a ``policy`` (what a coherence mode changes:
-        :class:`SearchPolicy`), a ``threshold_scale`` other than 1 or without the
+        :class:`SearchPolicy`; but one that settles only start entries,
+        ``loop_start``), a ``threshold_scale`` other than 1 or without the
         ``final_check`` of the frozen entries runs on the wavefront, the one engine that
         has them (:func:`~.wavefront.wavefront_search`); the counters of every search come
         back in its :class:`CutResult`."""
-        if self.engine == "loop" and policy is None and threshold_scale == 1.0 and final_check:
-            return loop_search(self, pts, pdata, start, keep_cuts)
+        if self.engine == "loop" and (policy is None or policy.loop_start) and \
+                threshold_scale == 1.0 and final_check:
+            return loop_search(self, pts, pdata, start, keep_cuts, policy)
+        if isinstance(start, SharedStart):
+            raise ValueError("CutSearch.search: a SharedStart is read by the loop engine "
+                             "only (engine='loop', no policy, threshold_scale 1, final check)")
         return wavefront_search(self, pts, start, keep_cuts, policy, threshold_scale,
                                 final_check, pdata)
 

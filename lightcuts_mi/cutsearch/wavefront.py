@@ -36,7 +36,7 @@ NCLASS = 32
 
 
 def wavefront_search(cs, pts: ShadingPoints, start: dict | None = None,
-                     keep_cuts: bool = False, policy: SearchPolicy | None = None,
+                     keep_cuts: bool | int = False, policy: SearchPolicy | None = None,
                      threshold_scale: float = 1.0, final_check: bool = True,
                      pdata: dict | None = None) -> CutResult:
     """Walter's search of :class:`~.search.CutSearch` ``cs`` as a wavefront: refine cuts for
@@ -98,12 +98,13 @@ def wavefront_search(cs, pts: ShadingPoints, start: dict | None = None,
         one = mi.UInt32(1)
         if settles:
             scatter_add(nodes, one, point)
+            start = debit is None
             if debit is not None:   # (settle reads the totals without the parent)
                 scatter_add3(total, -debit, point)
                 scatter_add(size, one, point, left)
                 debit = None
             final, est = policy.settle(kind, pts, pdata, point, node, state,
-                                       mi.Float(mean_rgb(total)))
+                                       mi.Float(mean_rgb(total)), start)
             scatter_add3(total, est, point)
             keep = dr.compress(~final)
             if dr.width(keep) == 0:
@@ -258,9 +259,14 @@ def wavefront_search(cs, pts: ShadingPoints, start: dict | None = None,
     bound = _bound_sum(frozen, Pw)
     cuts = {}
     for k, parts in frozen.items():
-        if keep_cuts and parts:
+        if keep_cuts and parts:   # (a count n: the first n points' cuts)
             live = concat_entries(parts)
-            cuts[k] = live.take(dr.compress(live.err >= 0))
+            mine = live.err >= 0
+            if keep_cuts is not True:
+                mine &= live.point < dr.opaque(mi.UInt32, int(keep_cuts))
+            idx = dr.compress(mine)
+            if dr.width(idx):   # (Dr.Jit refuses gathers with empty index arrays)
+                cuts[k] = live.take(idx)
     radiance, bound, size, rays, nodes, limited = unpad(P, total, bound, size, rays, nodes,
                                                         limited)
     if final_check and cs.visibility:   # (without: the stochastic estimator's cuts)

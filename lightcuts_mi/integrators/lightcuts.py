@@ -55,10 +55,11 @@ MAX_CUT = {"node": 1000, "total": 4000}
 SCHEMA = Schema(
     Param("coherence", str, "none", coherence.doc(), choices=coherence.MODES),
     coherence.PARAMS,
-    Param("cut_engine", str, "loop", "none and spatial (bounded): ``loop``, one Dr.Jit loop "
-          "per point with its cut in a max-heap by bound, spatial members starting from "
-          "their common cut (:mod:`lightcuts_mi.cutsearch.loop`); "
-          "``wavefront``, the search as kernels over (point, node) entries. The other modes, "
+    Param("cut_engine", str, "loop", "none, spatial and reconstruction (bounded): ``loop``, "
+          "one Dr.Jit loop per point with its cut in a max-heap by bound, spatial members "
+          "starting from their common cut, reconstruction pixels from their block's meet "
+          "cut (:mod:`lightcuts_mi.cutsearch.loop`); "
+          "``wavefront``, the search as kernels over (point, node) entries. Sharing, "
           "spatial's adjustments, renders with ``time_rays`` (the loop's rays are inside "
           "its kernel) and ``max_cut_size`` above 8192 use the wavefront; "
           "``stats[\"cut_engine\"]`` says which ran",
@@ -287,7 +288,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
 
     def search_engine(self) -> str:
         """The cut search's engine (``stats["cut_engine"]``): ``cut_engine`` where the mode
-        searches on it (none, spatial) with the bounded estimator's shadow rays, without
+        searches on it (none, spatial, reconstruction) with the bounded estimator's shadow rays, without
         ``time_rays`` (the loop's rays are inside its kernel) and within the loop's heap
         (:data:`~lightcuts_mi.cutsearch.LOOP_MAX_CUT`); the wavefront otherwise."""
         if self.mode.loop_engine and self.estimator_spec.search_traces_rays and \
