@@ -184,8 +184,8 @@ def test_loop_is_deterministic_and_guards_empty_batches():
 
 def test_cut_engine_parameter_renders_with_the_loop():
     """``cut_engine="loop"``: coherence none renders with the loop (its lane statistics);
-    the image is the wavefront's within the threshold; spatial and reconstruction run on
-    it too, sharing and a ray clock keep the wavefront."""
+    the image is the wavefront's within the threshold; every mode runs on it, a ray clock
+    keeps the wavefront."""
     scene = load_scene(cbox(), res=(24, 24))
     params = {"type": "lightcuts", "area_vpls": 512, "indirect_vpls": 1024}
     wave = mi.load_dict({**params, "cut_engine": "wavefront"})
@@ -198,18 +198,18 @@ def test_cut_engine_parameter_renders_with_the_loop():
     a, b = iw.mean(2), il.mean(2)
     lit = a > 1e-3 * a.mean()
     assert np.mean(np.abs(a - b)[lit] / a[lit]) < 0.02
-    for other in ({"coherence": "sharing"}, {"time_rays": True}):
-        integ = mi.load_dict({**params, **other, "cut_engine": "loop"})
-        integ.render(scene, scene.sensors()[0], seed=0, spp=1)
-        assert integ.stats["cut_engine"] == "wavefront", other
+    clocked = mi.load_dict({**params, "time_rays": True, "cut_engine": "loop"})
+    clocked.render(scene, scene.sensors()[0], seed=0, spp=1)
+    assert clocked.stats["cut_engine"] == "wavefront"
     sp = mi.load_dict({**params, "coherence": "spatial", "cut_engine": "loop"})
     isp = np.array(sp.render(scene, scene.sensors()[0], seed=0, spp=1)).mean(2)
     assert sp.stats["cut_engine"] == "loop" and sp.stats["loop_packet_utilization"] > 0
     assert np.mean(np.abs(isp - a)[lit] / a[lit]) < 0.02
-    rec = mi.load_dict({**params, "coherence": "reconstruction", "cut_engine": "loop"})
-    irec = np.array(rec.render(scene, scene.sensors()[0], seed=0, spp=1)).mean(2)
-    assert rec.stats["cut_engine"] == "loop"
-    assert np.mean(np.abs(irec - a)[lit] / a[lit]) < 0.02
+    for mode in ("reconstruction", "sharing"):
+        integ = mi.load_dict({**params, "coherence": mode, "cut_engine": "loop"})
+        img = np.array(integ.render(scene, scene.sensors()[0], seed=0, spp=1)).mean(2)
+        assert integ.stats["cut_engine"] == "loop", mode
+        assert np.mean(np.abs(img - a)[lit] / a[lit]) < 0.02, mode
     assert mi.load_dict(params).cut_engine == "loop"   # (the default)
     with pytest.raises(Exception, match="cut_engine.*wavefront, loop"):
         mi.load_dict({**params, "cut_engine": "heap"})

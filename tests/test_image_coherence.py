@@ -81,11 +81,13 @@ def _random_cut(tree, rng, splits: int) -> np.ndarray:
 
 def test_meet_cut_is_the_coarsest_cut_of_the_corners():
     """A block's meet cut (where a traversal that refines every node above all four corner
-    cuts first stops) covers every light once, is made of the corners' cut nodes, and holds
-    each of them; and each entry's traversal state names the corner's record of it (at or
-    above the corner's cut) or of the corner's cut node that holds it (below)."""
-    from lightcuts_mi.coherence.reconstruction import meet_cuts, meet_states, _Records
-    from lightcuts_mi.coherence.image_blocks import upper_trees
+    cuts first stops; sharing's shared cut) covers every light once, is made of the
+    corners' cut nodes, holds each of them and lies at or above each corner's cut where it
+    is that corner's (the finest cut at or above all of them); a block without corners has
+    none; and each entry's traversal state names the corner's record of it (at or above
+    the corner's cut) or of the corner's cut node that holds it (below)."""
+    from lightcuts_mi.coherence.reconstruction import meet_states, _Records
+    from lightcuts_mi.coherence.image_blocks import meet_cuts, upper_trees
     from lightcuts_mi.lighttree import build_light_tree
 
     rng = np.random.default_rng(5)
@@ -97,6 +99,8 @@ def test_meet_cut_is_the_coarsest_cut_of_the_corners():
     nd = np.concatenate(cuts)
     blocks = np.array([[0, 1, 2, 3], [2, 3, 4, 5], [1, 1, 1, 1], [5, 0, 3, 4]])
     blk, node = meet_cuts(tree, cp, nd, blocks)
+    b2, n2 = meet_cuts(tree, cp, nd, np.array([[-1, -1, -1, -1], [-1, 2, -1, 2]]))
+    assert np.all(b2 == 1) and sorted(n2) == sorted(cuts[2])
     keys, _, M = upper_trees(tree, cp, nd)
     rec = _Records(*([None] * 8), keys=keys, M=M)
     r, below = meet_states(tree, rec, cp, nd, blocks[blk], node)
@@ -111,6 +115,8 @@ def test_meet_cut_is_the_coarsest_cut_of_the_corners():
         assert np.all(np.isin(meet, union)), b
         for c in union:   # every corner cut node lies at or below a meet node
             assert np.any((pre[meet] <= pre[c]) & (pre[c] < pre[meet] + span[meet])), (b, c)
+        for m in meet:    # and no corner cut node lies strictly above a meet node
+            assert not np.any((pre[union] < pre[m]) & (pre[m] < pre[union] + span[union]))
         for i in np.flatnonzero(blk == b):
             for k, c in enumerate(corners):
                 m = node[i]

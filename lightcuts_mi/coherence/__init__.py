@@ -81,7 +81,7 @@ REGISTRY: dict[str, CoherenceMode] = {m.name: m for m in (
                   "stochastic: the cut of the point nearest each block's centre)",
                   {"bounded": "sharing:CutSharingCoherence.for_pass",
                    "stochastic": "spatial:SpatialCoherence.for_blocks"},
-                  ("block_size", "min_block")),
+                  ("block_size", "min_block"), loop_engine=True),
 )}
 
 #: the modes' names

@@ -298,6 +298,38 @@ def block_member(a: np.ndarray, sorted_b: np.ndarray) -> np.ndarray:
     return sorted_b[i] == a
 
 
+def meet_cuts(host, cp: np.ndarray, nd: np.ndarray, block_corners: np.ndarray):
+    """Per block (rows of ``block_corners``: its corner ids, -1 for none), the coarsest cut
+    in the union of its corners' cuts (``cp``, ``nd``: the corner and node of every corner
+    cut entry): the union's nodes with no ancestor in the union. It is also the finest cut
+    at or above every corner's cut (the leaves of the intersection of their upper trees:
+    sharing's shared cut), and where a traversal from the roots that refines every node
+    strictly above all the corners' cuts without evaluating it (Walter et al. 2005's
+    reconstruction cuts) first stops. Returns the block and node of each entry, sorted by
+    block and depth-first position (host arrays); a block without corners has none."""
+    pre = host.preorder().astype(np.int64)
+    end = pre + host.subtree_sizes().astype(np.int64)
+    n_corners = int(cp.max()) + 1 if cp.size else 0
+    o = np.lexsort((pre[nd], cp))
+    nd_s = nd[o]
+    coff = np.concatenate([[0], np.cumsum(np.bincount(cp, minlength=n_corners))])
+    rows = block_corners.ravel()
+    cnt = np.where(rows >= 0, coff[np.maximum(rows, 0) + 1] - coff[np.maximum(rows, 0)], 0)
+    total = int(cnt.sum())
+    blk = np.repeat(np.repeat(np.arange(block_corners.shape[0]), block_corners.shape[1]), cnt)
+    at = np.repeat(coff[np.maximum(rows, 0)] - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
+    node = nd_s[at]
+    span = 2 * host.n_lights   # (> every depth-first position: blocks apart)
+    pk, ek = blk * span + pre[node], blk * span + end[node]
+    o2 = np.argsort(pk, kind="stable")
+    blk, node, pk, ek = blk[o2], node[o2], pk[o2], ek[o2]
+    # a node is in the meet iff no earlier node (a smaller depth-first position: an
+    # ancestor, or the same node from another corner) of its block holds it
+    before = np.concatenate([[-1], np.maximum.accumulate(ek)[:-1]]) if total else ek
+    keep = pk >= before
+    return blk[keep], node[keep]
+
+
 def upper_trees(host, corner: np.ndarray, node: np.ndarray):
     """Keys ``corner * M + node`` (sorted, unique) of every corner's cut nodes and their
     ancestors (climbed one depth at a time), and the mask of the cut nodes among them."""

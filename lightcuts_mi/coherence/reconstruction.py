@@ -16,7 +16,7 @@ These per-corner records (each corner's cut and its ancestors, with the sums bui
 bottom-up) are built on the host once per frame; a traversal entry carries its record
 index per corner, so going down the tree is a gather. As Walter et al.'s traversal, a
 pixel's refines every node strictly above all four corners' cuts without evaluating it:
-it starts at its block's *meet cut* (:func:`meet_cuts`, the coarsest cut in the union of
+it starts at its block's *meet cut* (:func:`~.image_blocks.meet_cuts`, the coarsest cut in the union of
 the corners' cuts, with each entry's records from :func:`meet_states`), whose entries
 have no running total yet; so while a pixel's running total is below the bilinear
 interpolation of its corners' totals, the tests below are relative to that instead. At
@@ -82,7 +82,7 @@ from ..arrays import from_numpy, host3, mean_rgb, u32, vec3
 from ..cutsearch import CutSearch, SearchPolicy
 from ..shading import ShadingPoints
 from ..vpls import geometry
-from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, upper_trees
+from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, meet_cuts, upper_trees
 from .spatial import expand_csr
 
 
@@ -104,36 +104,6 @@ class _Records:
     m_pos: "mi.Bool" = None     #: mean M_c(j_node) > 0
     keys: np.ndarray = None     #: (host) ``corner * M + node`` of every record, sorted
     M: int = 0
-
-
-def meet_cuts(host, cp: np.ndarray, nd: np.ndarray, block_corners: np.ndarray):
-    """Per block (rows of ``block_corners``: its 4 corner ids), the coarsest cut in the
-    union of its corners' cuts (``cp``, ``nd``: the corner and node of every corner cut
-    entry): the union's nodes with no ancestor in the union. A traversal from the roots
-    refines every node strictly above all four corners' cuts without evaluating it (as
-    Walter et al. 2005 do), so it reaches exactly this cut first. Returns the block and
-    node of each entry, sorted by block and depth-first position (host arrays)."""
-    pre = host.preorder().astype(np.int64)
-    end = pre + host.subtree_sizes().astype(np.int64)
-    n_corners = int(cp.max()) + 1 if cp.size else 0
-    o = np.lexsort((pre[nd], cp))
-    nd_s = nd[o]
-    coff = np.concatenate([[0], np.cumsum(np.bincount(cp, minlength=n_corners))])
-    rows = block_corners.ravel()
-    cnt = coff[rows + 1] - coff[rows]
-    total = int(cnt.sum())
-    blk = np.repeat(np.repeat(np.arange(block_corners.shape[0]), 4), cnt)
-    at = np.repeat(coff[rows] - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
-    node = nd_s[at]
-    span = 2 * host.n_lights   # (> every depth-first position: blocks apart)
-    pk, ek = blk * span + pre[node], blk * span + end[node]
-    o2 = np.argsort(pk, kind="stable")
-    blk, node, pk, ek = blk[o2], node[o2], pk[o2], ek[o2]
-    # a node is in the meet iff no earlier node (a smaller depth-first position: an
-    # ancestor, or the same node from another corner) of its block holds it
-    before = np.concatenate([[-1], np.maximum.accumulate(ek)[:-1]]) if total else ek
-    keep = pk >= before
-    return blk[keep], node[keep]
 
 
 def meet_states(host, rec: "_Records", cp: np.ndarray, nd: np.ndarray, corners: np.ndarray,

@@ -5,9 +5,10 @@ A block is subdivided while its four corner radiances do not agree, i.e. while
 ``max - min > error_threshold * mean`` (mean RGB of the corners' lightcut radiance),
 or a corner has no shading point, down to ``min_block``. The block's *shared cut* is
 the finest cut at or above every corner's cut: the leaves of the intersection of the
-corners' upper trees (the nodes that are at or above the cut of each corner; a node of
-that intersection has both or none of its children in it, so its leaves are a cut),
-computed on the host with the trees' child arrays. Every other pixel of the block
+corners' upper trees (the nodes that are at or above the cut of each corner), which are
+the coarsest cut in the union of the corners' cuts, computed on the host in one sweep
+over the union in depth-first order (:func:`~.image_blocks.meet_cuts`, also the start
+of reconstruction's pixels). Every other pixel of the block
 starts ``CutSearch.search`` from the shared cut: it evaluates the cut with its own
 shadow rays and refines it with its own bounds, so it keeps the lightcut error
 guarantee (the shared cut is never used as is). A block without any valid corner
@@ -20,7 +21,7 @@ import numpy as np
 
 from ..arrays import u32
 from ..cutsearch import CutSearch
-from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, block_member, unique_rows, upper_trees
+from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, meet_cuts
 
 
 class CutSharingCoherence(ImageCoherence):
@@ -56,40 +57,16 @@ class CutSharingCoherence(ImageCoherence):
         return lv
 
     def _prepare(self, leaves: Leaves) -> None:
-        """The shared cut of every leaf block, as CSR arrays per kind."""
+        """The shared cut of every leaf block, as CSR arrays per kind: the finest cut at
+        or above its corners' cuts (:func:`~.image_blocks.meet_cuts`)."""
         B = leaves.ok.size
-        cid = self.pixel_corner[leaves.corners]           # (B, 4)
-        # unique valid corners per block
-        srt = np.sort(cid, axis=1)
-        dup = np.zeros_like(srt, bool)
-        dup[:, 1:] = srt[:, 1:] == srt[:, :-1]
-        valid = (srt >= 0) & ~dup
-        nc = valid.sum(1)
-        bb, cc = np.nonzero(valid)
-        corners_of = srt[bb, cc]
+        cid = self.pixel_corner[leaves.corners]           # (B, 4), -1: none
         self.shared_cuts = {}
         for kind, tree in self.search.trees.items():
-            host = tree.host
-            cp, nd, _, _, _ = self.corner_cuts(kind)
-            keys, _, M = upper_trees(host, cp, nd)
-            kc = keys // M
-            o = np.argsort(kc, kind="stable")
-            cnt = np.bincount(kc, minlength=self.n_corners)
-            off = np.concatenate([[0], np.cumsum(cnt)])
-            # (block, node) pairs of every valid corner's upper tree
-            c_len = cnt[corners_of]
-            rep_b = np.repeat(bb, c_len)
-            seg = np.repeat(off[corners_of], c_len) + (np.arange(int(c_len.sum()))
-                                                        - np.repeat(np.cumsum(c_len) - c_len, c_len))
-            nodes = keys[o][seg] % M
-            bk, count = unique_rows(rep_b * M + nodes, counts=True)
-            inter = bk[count == nc[bk // M]]
-            b_i, n_i = np.divmod(inter, M)
-            left = host.left.astype(np.int64)[n_i]
-            has_child = (left >= 0) & block_member(b_i * M + np.maximum(left, 0), inter)
-            b_cut, n_cut = b_i[~has_child], n_i[~has_child]
-            csr_cnt = np.bincount(b_cut, minlength=B)
-            self.shared_cuts[kind] = (np.concatenate([[0], np.cumsum(csr_cnt)]), n_cut)
+            cp, nd = self.corner_cuts(kind)[:2]
+            blk, node = meet_cuts(tree.host, cp, nd, cid)
+            cnt = np.bincount(blk, minlength=B)
+            self.shared_cuts[kind] = (np.concatenate([[0], np.cumsum(cnt)]), node)
 
     def _shade_interior(self, pts, leaf, pix):
         s, st = self.search, self.stats

@@ -55,12 +55,13 @@ MAX_CUT = {"node": 1000, "total": 4000}
 SCHEMA = Schema(
     Param("coherence", str, "none", coherence.doc(), choices=coherence.MODES),
     coherence.PARAMS,
-    Param("cut_engine", str, "loop", "none, spatial and reconstruction (bounded): ``loop``, "
+    Param("cut_engine", str, "loop", "every mode (bounded): ``loop``, "
           "one Dr.Jit loop per point with its cut in a max-heap by bound, spatial members "
           "starting from their common cut, reconstruction pixels from their block's meet "
           "cut (:mod:`lightcuts_mi.cutsearch.loop`); "
-          "``wavefront``, the search as kernels over (point, node) entries. Sharing, "
-          "spatial's adjustments, renders with ``time_rays`` (the loop's rays are inside "
+          "``wavefront``, the search as kernels over (point, node) entries (reconstruction "
+          "settles the meet cut's nodes on the loop, their children's too on the wavefront). "
+          "Spatial's adjustments, renders with ``time_rays`` (the loop's rays are inside "
           "its kernel) and ``max_cut_size`` above 8192 use the wavefront; "
           "``stats[\"cut_engine\"]`` says which ran",
           choices=CutSearch.ENGINES),
@@ -288,7 +289,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
 
     def search_engine(self) -> str:
         """The cut search's engine (``stats["cut_engine"]``): ``cut_engine`` where the mode
-        searches on it (none, spatial, reconstruction) with the bounded estimator's shadow rays, without
+        searches on it (every bounded one) with the estimator's shadow rays, without
         ``time_rays`` (the loop's rays are inside its kernel) and within the loop's heap
         (:data:`~lightcuts_mi.cutsearch.LOOP_MAX_CUT`); the wavefront otherwise."""
         if self.mode.loop_engine and self.estimator_spec.search_traces_rays and \
