@@ -217,12 +217,13 @@ class CameraRays:
 
 
 def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, tile=None,
-                first_pass: int = 0) -> CameraRays:
+                first_pass: int = 0, centre: bool = False) -> CameraRays:
     """One camera ray per pixel of each of the passes ``first_pass ... first_pass + spp -
     1`` of the crop window (or of ``tile = (x, y, width, height)`` in it), drawn by
     :class:`CameraRandom` (a function of ``seed``, the pass and the pixel), and the sums
     of their filter weights: what :func:`camera_pass` and the path loop
-    (:mod:`lightcuts_mi.pathloop`) start from."""
+    (:mod:`lightcuts_mi.pathloop`) start from. ``centre``: through the pixels' centres
+    (the image-space modes' corner samples)."""
     film = sensor.film()
     size = film.crop_size()
     w, h = (int(size[0]), int(size[1])) if tile is None else (int(tile[2]), int(tile[3]))
@@ -242,7 +243,8 @@ def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, til
     # a sample's position may lie in the filter's reach of neighbouring pixels: Mitsuba's
     # films draw samples over the pixel only (sample_border off), and so does this pass;
     # in the crop window (a tile's samples are the frame's, bit for bit)
-    pos = mi.Point2f(mi.Float(fx), mi.Float(fy)) + sampler.next_2d()
+    pos = mi.Point2f(mi.Float(fx), mi.Float(fy)) + \
+        (mi.Point2f(0.5, 0.5) if centre else sampler.next_2d())
     # the sensor maps [0, 1]^2 to the crop window (as in Mitsuba's SamplingIntegrator)
     pos_adj = mi.Vector2f(pos) * dr.rcp(mi.ScalarVector2f(size))
     time = sensor.shutter_open()
@@ -259,7 +261,7 @@ def camera_rays(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int, til
 
 def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
                 max_delta_depth: int, emitters: bool = True, max_depth: int = -1,
-                tile=None, first_pass: int = 0, mirror=None) -> CameraPass:
+                tile=None, first_pass: int = 0, mirror=None, centre: bool = False) -> CameraPass:
     """Trace primary rays (and delta chains) and collect the shading points: one sample per
     pixel of each of the passes ``first_pass ... first_pass + spp - 1``, drawn by
     :class:`CameraRandom` (a function of ``seed``, the pass and the pixel).
@@ -273,8 +275,9 @@ def camera_pass(scene: "mi.Scene", sensor: "mi.Sensor", seed: int, spp: int,
     are the tile's, positions the crop window's, as a whole frame's samples, bit for bit;
     the sums have a border of :meth:`Splat.reach`). ``mirror``: ``mask(si, active)`` of
     the near mirrors (:func:`~lightcuts_mi.bounds.near_mirror`), followed like delta lobes
-    (every lobe sampled, with its weight) and not lit."""
-    cr = camera_rays(scene, sensor, seed, spp, tile, first_pass)
+    (every lobe sampled, with its weight) and not lit. ``centre``: through the pixels'
+    centres (:func:`camera_rays`)."""
+    cr = camera_rays(scene, sensor, seed, spp, tile, first_pass, centre)
     ray, throughput, pos, pixel, sampler, splat = (cr.ray, cr.throughput, cr.pos, cr.pixel,
                                                    cr.sampler, cr.splat)
     w, h, border, (x0, y0), weights = cr.width, cr.height, cr.border, cr.origin, cr.weights

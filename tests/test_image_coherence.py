@@ -257,3 +257,34 @@ def test_options_validate():
     with pytest.raises(ValueError, match="block_size"):
         ImageCoherenceOptions(block_size=12, min_block=8).validate()
     assert ImageCoherenceOptions(block_size=8, min_block=2).sizes() == [8, 4, 2]
+
+
+@pytest.mark.parametrize("mode", ["reconstruction", "sharing"])
+def test_several_passes_share_the_pixel_centres_corners(mode):
+    """With several passes the corners are the pixel centres' samples: their cuts are
+    searched once per render (not once per pass), every sample of every pass is
+    reconstructed (or a fallback) from them while the lights are the same (no fresh
+    VPLs), the image stays within the none image's
+    error, and the passes split into parts sum to the whole render's sums (a pass is the
+    same whatever passes are rendered with it)."""
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(32, 32))
+    spp = 3
+    same = dict(VPLS, fresh_vpls=False)   # (the same lights in every pass)
+    integ = mi.load_dict({"type": "lightcuts", "coherence": mode, **same})
+    one = mi.load_dict({"type": "lightcuts", "coherence": mode, **same})
+    none = np.array(mi.load_dict({"type": "lightcuts", **same}).render(scene, seed=2, spp=spp))
+    img = np.array(integ.render(scene, seed=2, spp=spp))
+    one.render(scene, seed=2, spp=1)
+    st, st1 = integ.stats[mode], one.stats[mode]
+    assert st["corner_samples"] > 0
+    # the centres' corners once: about one pass's worth of corner samples, not spp's
+    assert st["corner_samples"] <= 1.2 * st1["corner_samples"], (st, st1)
+    assert st["interior_points"] > (spp - 0.5) * st1["interior_points"]
+    a, b = none.mean(2), img.mean(2)
+    lit = a > 1e-3 * a.mean()
+    assert np.mean(np.abs(a - b)[lit] / a[lit]) < 0.03
+    whole = integ.render_part(scene, seed=2, spp=spp)
+    parts = [integ.render_part(scene, seed=2, spp=spp, passes=p) for p in ((0, 1), (1, 3))]
+    for f in ("image", "weights", "alpha"):
+        total = np.array(getattr(parts[0], f)) + np.array(getattr(parts[1], f))
+        np.testing.assert_allclose(total, np.array(getattr(whole, f)), rtol=1e-6, atol=1e-9)

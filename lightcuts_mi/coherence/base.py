@@ -43,6 +43,10 @@ class PassContext:
     covered: int                  #: pixels that hold a shading point
     spatial_options: object = None   #: SpatialOptions
     image_options: object = None     #: ImageCoherenceOptions
+    #: the image modes' corner samples when the render has several passes: a function
+    #: returning the pixel centres' shading points (None: each pass's own samples)
+    centres: object = None
+    cache: dict = None               #: what the render's passes share (None: nothing)
 
 
 class CoherenceStrategy:

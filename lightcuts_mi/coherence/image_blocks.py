@@ -1,15 +1,20 @@
 """Image blocks: what the image-space coherence baselines share (:mod:`lightcuts_mi.coherence.sharing`,
 :mod:`lightcuts_mi.coherence.reconstruction`).
 
-Both work on the first-hit shading points of a camera pass (spp = 1 semantics: the first
-point of each pixel in the first point list; other points, e.g. the delta-split lists or
-extra samples of a pixel, are shaded with a plain lightcut search). The image is divided
+Both work on the first-hit shading points of a pass (the first point of each pixel in the
+first point list; other points, e.g. the delta-split lists, are shaded with a plain
+lightcut search). At one sample per pixel a corner is its pixel's own sample. A render of
+several passes (Walter et al. 2005's several eye rays per pixel) takes its corners from
+the camera rays through the pixel centres instead, a function of the scene alone: their
+cuts are searched once and shared by every pass whose lights are the same (no
+``fresh_vpls``; otherwise once per pass), and every sample of every pass is reconstructed
+(or shared) from them, so a pass's image is the same whatever passes are rendered with it. The image is divided
 into blocks of ``block_size`` pixels (aligned on multiples of the size), subdivided as a
 quadtree down to ``min_block``. A block at ``(x0, y0)`` of size ``s`` owns the pixels
 ``[x0, x0+s) x [y0, y0+s)`` and has its corner *samples* at the pixels ``x0, min(x0+s, W-1)``
-(and likewise in y): neighbouring blocks share corners. Corner pixels get their own full
-lightcut (searched from the roots in one wavefront per level in :meth:`order`), and
-their own result is their radiance.
+(and likewise in y): neighbouring blocks share corners. Corner samples get their own full
+lightcut (searched from the roots in one search per quadtree level in :meth:`order`),
+which is their pixel's result at one sample per pixel.
 """
 from __future__ import annotations
 
@@ -50,15 +55,22 @@ class Leaves:
 class ImageCoherence(CoherenceStrategy):
     """Shared machinery: primary points, quadtree blocks, corner cuts, batching."""
 
+    #: what a pass hands the render's later passes when the corners are the pixel
+    #: centres' samples (:attr:`PassContext.centres`): the blocks and the corners' cuts
+    CORNER_STATE = ("pixel_corner", "leaves", "n_corners", "_c_pixel", "_c_res", "_c_cut")
+
     @classmethod
     def for_pass(cls, ctx: PassContext) -> "ImageCoherence":
         return cls(ctx.search, ctx.scene, ctx.image_options, ctx.width, ctx.height,
-                   ctx.batch_points)
+                   ctx.batch_points, ctx.centres, ctx.cache)
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
-                 height: int, batch_points: int):
+                 height: int, batch_points: int, centres=None, cache: dict | None = None):
         opts.validate()
         super().__init__(search)
+        #: the corner samples' shading points (a function: the pixel centres'), None: the
+        #: pass's own first points; ``cache``: where the render's passes share them
+        self.centres, self.cache = centres, cache
         self.scene, self.opts = scene, opts
         self.W, self.H = int(width), int(height)
         self.batch_points = int(batch_points)
@@ -176,7 +188,10 @@ class ImageCoherence(CoherenceStrategy):
     # ------------------------------------------------------------- interface
     def _order(self, pts: ShadingPoints) -> ShadingPoints:
         """Classify the points (corner / interior / fallback), compute the corner cuts and
-        sort the points by block. Only the first point list of a render is treated."""
+        sort the points by block. Only the first point list of a pass is treated. With
+        :attr:`centres` the corners are the pixel centres' samples, shared by the
+        render's passes while their lights are the same (the first pass computes them):
+        every point of a pass is then interior or fallback."""
         if self._primary_done or pts.count == 0:
             self._append_roles(np.full(pts.count, _ROLE_FALLBACK), None)
             return pts
@@ -189,22 +204,56 @@ class ImageCoherence(CoherenceStrategy):
         pix2pt[uniq] = first
         primary = np.zeros(pts.count, bool)
         primary[first] = True
-        ctx = self._context(pts, pix2pt)
-        leaves = self._build_blocks(ctx)
-        self._finish_corners(pts, pix2pt, leaves, ctx)
+        shared = self.centres is not None
+        if shared:
+            self._corners_of_centres(pts, pix2pt)
+        else:
+            ctx = self._context(pts, pix2pt)
+            leaves = self._build_blocks(ctx)
+            self._finish_corners(pts, pix2pt, leaves, ctx)
+            self.leaves = leaves
+        leaves = self.leaves
         leaf = leaves.pixel_leaf[pix]
         corner = self.pixel_corner[pix]
         role = np.full(pts.count, _ROLE_FALLBACK)
         usable = self._usable(leaves)[leaf]
         role[primary & usable] = _ROLE_INTERIOR
-        role[primary & (corner >= 0)] = _ROLE_CORNER
+        if not shared:
+            role[primary & (corner >= 0)] = _ROLE_CORNER
         o = np.lexsort((pix, np.where(primary, leaf, leaf.max() + 1)))
-        self.leaves = leaves
         self._append_roles(role[o], (leaf[o], corner[o], pix[o]))
-        self._prepare(leaves)
+        if not shared:
+            self._prepare(leaves)
         dr.sync_thread()
         self.stats["time_corners_s"] += time.perf_counter() - t0
         return pts.take(u32(o))
+
+    def _corners_of_centres(self, pts: ShadingPoints, own: np.ndarray) -> None:
+        """The blocks and the corners' cuts from the pixel centres' samples, or the render
+        cache's, made by an earlier pass with the same light trees (where no centre ray
+        meets a surface to light: from the pass's own points ``pts``, pixel -> point
+        ``own``, not shared)."""
+        names = self.CORNER_STATE
+        key = (type(self).__name__, id(self.search.trees))
+        hit = self.cache.get(key) if self.cache is not None else None
+        if hit is not None and hit[0] is self.search.trees:
+            for n, v in zip(names, hit[1]):
+                setattr(self, n, v)
+            return
+        cpts = self.centres()
+        pix2pt = np.full(self.W * self.H, -1, np.int64)
+        if cpts is not None and cpts.count:
+            u, f = np.unique(np.asarray(cpts.pixel, np.int64), return_index=True)
+            pix2pt[u] = f
+        else:
+            cpts, pix2pt = pts, own
+        ctx = self._context(cpts, pix2pt)
+        self.leaves = self._build_blocks(ctx)
+        self._finish_corners(cpts, pix2pt, self.leaves, ctx)
+        self._prepare(self.leaves)
+        if self.cache is not None and cpts is not pts:   # (the trees kept with it: their
+            # id is the key)
+            self.cache[key] = (self.search.trees, tuple(getattr(self, n) for n in names))
 
     def _append_roles(self, role, extra):
         n = role.size

@@ -194,10 +194,12 @@ class ReconstructionCoherence(ImageCoherence):
     #: above every corner's cut (an ablation); True: at their block's meet cut
     #: (:func:`meet_cuts`), as Walter et al. 2005's traversal reaches it
     start_at_meet = True
+    CORNER_STATE = ImageCoherence.CORNER_STATE + ("_records", "_block_cid", "_meet", "_pts0",
+                                                  "_pix2pt", "_corner_pts")
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
-                 height: int, batch_points: int):
-        super().__init__(search, scene, opts, width, height, batch_points)
+                 height: int, batch_points: int, centres=None, cache=None):
+        super().__init__(search, scene, opts, width, height, batch_points, centres, cache)
         self.stats.update({"interpolated_nodes": 0, "dropped_nodes": 0, "evaluated_nodes": 0,
                            "below_nodes": 0, "shadow_rays_saved": 0, "limited_points": 0})
 

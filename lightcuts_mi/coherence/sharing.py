@@ -27,9 +27,11 @@ from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, meet_cu
 class CutSharingCoherence(ImageCoherence):
     """Image-space cut sharing (see the module docstring)."""
 
+    CORNER_STATE = ImageCoherence.CORNER_STATE + ("shared_cuts",)
+
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
-                 height: int, batch_points: int):
-        super().__init__(search, scene, opts, width, height, batch_points)
+                 height: int, batch_points: int, centres=None, cache=None):
+        super().__init__(search, scene, opts, width, height, batch_points, centres, cache)
         #: kind -> the shared cut of every leaf block (:attr:`leaves`) as CSR arrays on the
         #: host: (offsets per block, nodes); made by the first :meth:`order`
         self.shared_cuts: dict = {}

@@ -234,6 +234,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         c0 = time.process_time()
         self.stats = {}
         self._render_seed = int(seed)
+        #: what the passes of this render part may share (image blocks' corner cuts);
+        #: the render's passes (all parts: spp), its sensor
+        self.render_cache, self._render_spp, self._sensor = {}, int(spp), sensor
         report = self.progress or (lambda phase, done, total: None)
         times = dict.fromkeys(("time_vpls_s", "time_prepare_s", "time_camera_s",
                                "time_shading_s"), 0.0)
@@ -354,6 +357,18 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         return camera_pass(scene, sensor, seed, spp, self.max_delta_depth,
                            not self.hide_emitters, self.max_depth, tile, first_pass=first_pass,
                            mirror=self.near_mirrors(scene))
+
+    def centre_points(self, scene: "mi.Scene") -> "ShadingPoints | None":
+        """The first shading points of the camera rays through the pixel centres of this
+        render's sensor (one per pixel, delta chains followed as a pass's): a function of
+        the scene alone, traced once per render part (:attr:`render_cache`); None where no
+        ray meets a surface to light."""
+        if "centre_points" not in self.render_cache:
+            cam = camera_pass(scene, self._sensor, self._render_seed, 1, self.max_delta_depth,
+                              not self.hide_emitters, self.max_depth, mirror=self.near_mirrors(scene),
+                              centre=True)
+            self.render_cache["centre_points"] = cam.points[0] if cam.points else None
+        return self.render_cache["centre_points"]
 
     def check_tiles(self) -> None:
         """Raise ValueError unless a frame split into tiles is this integrator's frame: a

@@ -283,8 +283,12 @@ class LightcutsIntegrator(ManyLightIntegrator):
         batch = self.points_per_batch(vpls)
         covered = np.unique(np.concatenate([np.asarray(p.pixel) for p in cam.points])).size \
             if cam.points else 0
+        # (several passes: the image modes' corners are the pixel centres' samples, whose
+        # cuts every pass shares while its lights are the same)
+        centres = (lambda: self.centre_points(scene)) if self._render_spp > 1 else None
         ctx = PassContext(self.search, scene, light_sampler, key, batch, cam.width, cam.height,
-                          covered, self.spatial_options, self.image_options)
+                          covered, self.spatial_options, self.image_options, centres,
+                          self.render_cache)
         self.strategy = self.mode.strategy(self.estimator, ctx)
 
     def search_engine(self) -> str:
