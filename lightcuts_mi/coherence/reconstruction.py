@@ -261,6 +261,10 @@ class ReconstructionCoherence(ImageCoherence):
     def _shade_interior(self, pts, leaf, pix):
         lv = self.leaves
         x, y = pix % self.W, pix // self.W
+        if self.centres is not None and pts.pos is not None:   # (the corners are the pixel
+            # centres: the samples' own positions between them)
+            x = np.clip(np.asarray(pts.pos.x, np.float64) - 0.5, lv.x0[leaf], lv.x1[leaf])
+            y = np.clip(np.asarray(pts.pos.y, np.float64) - 0.5, lv.y0[leaf], lv.y1[leaf])
         u = (x - lv.x0[leaf]) / np.maximum(lv.x1[leaf] - lv.x0[leaf], 1)
         v = (y - lv.y0[leaf]) / np.maximum(lv.y1[leaf] - lv.y0[leaf], 1)
         w = np.stack([(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v], 1)
