@@ -358,7 +358,8 @@ def meet_cuts(host, cp: np.ndarray, nd: np.ndarray, block_corners: np.ndarray):
     block and depth-first position (host arrays); a block without corners has none."""
     pre = host.preorder().astype(np.int64)
     end = pre + host.subtree_sizes().astype(np.int64)
-    n_corners = int(cp.max()) + 1 if cp.size else 0
+    n_corners = max(int(cp.max()) + 1 if cp.size else 0,
+                    int(block_corners.max()) + 1 if block_corners.size else 0, 1)
     o = np.lexsort((pre[nd], cp))
     nd_s = nd[o]
     coff = np.concatenate([[0], np.cumsum(np.bincount(cp, minlength=n_corners))])

@@ -102,6 +102,9 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         #: (:attr:`pointwise`) a camera group's samples are shaded together, in the same
         #: kernels
         self.pass_independent = False
+        #: what the passes of a render part share (:meth:`render_part` empties it), the
+        #: render's passes and its sensor
+        self.render_cache, self._render_spp, self._sensor = {}, 1, None
         self._vpl_cache = None
         self._time_gen = self._time_prep = 0.0   # (light_times)
         self._primed = None     #: (id(scene), options) whose pass 0 lights are known
@@ -234,8 +237,6 @@ class ManyLightIntegrator(mi.SamplingIntegrator):
         c0 = time.process_time()
         self.stats = {}
         self._render_seed = int(seed)
-        #: what the passes of this render part may share (image blocks' corner cuts);
-        #: the render's passes (all parts: spp), its sensor
         self.render_cache, self._render_spp, self._sensor = {}, int(spp), sensor
         report = self.progress or (lambda phase, done, total: None)
         times = dict.fromkeys(("time_vpls_s", "time_prepare_s", "time_camera_s",
