@@ -5,8 +5,8 @@ A block is subdivided while its corners differ in material (BSDF pointer), have
 normals more than ``normal_deg`` apart (any pair), or one of them misses the scene (no
 first-hit shading point); a ``min_block`` block that still fails is a *fallback* block
 whose pixels get full lightcuts. The other pixels compute a *reconstruction cut*: a
-top-down traversal of every light tree, a wavefront over (pixel, node) entries, that
-uses the four corner samples' cuts. For a node ``n`` and a corner ``c``, the corner's
+top-down traversal of every light tree (the cut search with a
+:class:`ReconstructionPolicy`) that uses the four corner samples' cuts. For a node ``n`` and a corner ``c``, the corner's
 data about ``n`` comes from its (kept) cut: if ``n`` is at or above ``c``'s cut, the
 cut nodes ``m`` under ``n``: the sum of their ``G_c(j_m) V_c(j_m) I_m`` (``j_m`` the
 representative, ``G`` the clamped geometric term, ``V`` the cut's visibility flag), and
