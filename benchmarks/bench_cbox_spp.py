@@ -63,8 +63,8 @@ def main(argv=None) -> list:
                      "rays_per_px": s.get("shadow_rays", 0) / (w * h) if s else None})
         print(json.dumps(rows[-1]), flush=True)
     if a.output:
-        with open(a.output, "w") as f:
-            json.dump(rows, f, indent=1)
+        from lightcuts_mi.bench import write_rows
+        write_rows(a.output, rows)
     return rows
 
 

@@ -78,8 +78,8 @@ def main(argv=None) -> list:
         row["rays_vs_none"] = row["rays_per_px"] / rows[0]["rays_per_px"]
         print(json.dumps(row))
     if a.output:
-        with open(a.output, "w") as f:
-            json.dump(rows, f, indent=1)
+        from lightcuts_mi.bench import write_rows
+        write_rows(a.output, rows)
     return rows
 
 

@@ -8,7 +8,8 @@ several passes (Walter et al. 2005's several eye rays per pixel) takes its corne
 the camera rays through the pixel centres instead, a function of the scene alone: their
 cuts are searched once and shared by every pass whose lights are the same (no
 ``fresh_vpls``; otherwise once per pass), and every sample of every pass is reconstructed
-(or shared) from them, so a pass's image is the same whatever passes are rendered with it. The image is divided
+(or shared) from them, so a pass's image is the same whatever passes are rendered with it.
+The image is divided
 into blocks of ``block_size`` pixels (aligned on multiples of the size), subdivided as a
 quadtree down to ``min_block``. A block at ``(x0, y0)`` of size ``s`` owns the pixels
 ``[x0, x0+s) x [y0, y0+s)`` and has its corner *samples* at the pixels ``x0, min(x0+s, W-1)``
@@ -236,7 +237,7 @@ class ImageCoherence(CoherenceStrategy):
         names = self.CORNER_STATE
         key = (type(self).__name__, id(self.search.trees))
         hit = self.cache.get(key) if self.cache is not None else None
-        if hit is not None and hit[0] is self.search.trees:
+        if hit is not None:   # (the trees are kept with it: their id is not reused)
             for n, v in zip(names, hit[1]):
                 setattr(self, n, v)
             return
@@ -251,8 +252,7 @@ class ImageCoherence(CoherenceStrategy):
         self.leaves = self._build_blocks(ctx)
         self._finish_corners(cpts, pix2pt, self.leaves, ctx)
         self._prepare(self.leaves)
-        if self.cache is not None and cpts is not pts:   # (the trees kept with it: their
-            # id is the key)
+        if self.cache is not None and cpts is not pts:
             self.cache[key] = (self.search.trees, tuple(getattr(self, n) for n in names))
 
     def _append_roles(self, role, extra):

@@ -136,31 +136,19 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     nv = np.zeros(R, np.int64)
     ncut = np.zeros(R, np.int64)
     ci = np.searchsorted(keys, cp * M + nd)
-
-    def add(at, w, minlength=R):   # (np.add.at, as a histogram: many times faster)
-        return np.bincount(at, weights=w, minlength=minlength)
-
-    for k in range(3):
-        acc[:, k] += add(ci, gvi[:, k])
-    nv += add(ci, vis.astype(np.float64)).astype(np.int64)
-    ncut += np.bincount(ci, minlength=R)
+    np.add.at(acc, ci, gvi)
+    np.add.at(nv, ci, vis.astype(np.int64))
+    np.add.at(ncut, ci, 1)
     gvr = np.zeros(R)
     gvr[ci] = gv
     depth = host.depth.astype(np.int64)[n]
     parent = host.parent.astype(np.int64)
-    # bottom-up, a depth at a time: each record's sums into its parent's (the records of
-    # a depth sorted once)
-    prec = np.searchsorted(keys, c * M + np.maximum(parent[n], 0))   # each one's parent
-    by_depth = np.argsort(depth, kind="stable")
-    ends = np.searchsorted(depth[by_depth], np.arange(int(depth.max()) + 2 if R else 1))
     for d in range(int(depth.max()) if R else 0, 0, -1):
-        idx = by_depth[ends[d]:ends[d + 1]]
-        pi = prec[idx]
-        u, inv = np.unique(pi, return_inverse=True)
-        for k in range(3):
-            acc[u, k] += add(inv, acc[idx, k], u.size)
-        nv[u] += add(inv, nv[idx], u.size).astype(np.int64)
-        ncut[u] += add(inv, ncut[idx], u.size).astype(np.int64)
+        idx = np.flatnonzero(depth == d)
+        pi = np.searchsorted(keys, c[idx] * M + parent[n[idx]])
+        np.add.at(acc, pi, acc[idx])
+        np.add.at(nv, pi, nv[idx])
+        np.add.at(ncut, pi, ncut[idx])
     own = np.arange(R)
     inner = ~is_cut
     left, right = own.copy(), own.copy()

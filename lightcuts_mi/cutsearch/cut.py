@@ -109,12 +109,6 @@ class SharedStart:
         g = lambda v: None if v is None else dr.gather(type(v), v, idx)  # noqa: E731
         return SharedStart(g(self.row), self.cuts, g(self.expect))
 
-    def entries(self, kind: str) -> int:
-        """The start entries of the points in the tree of ``kind`` (before coarsening)."""
-        off = self.cuts[kind][0]
-        return int(dr.sum(dr.gather(mi.UInt32, off, self.row + 1) -
-                          dr.gather(mi.UInt32, off, self.row))[0]) if dr.width(self.row) else 0
-
 
 @dataclass
 class CutResult:
