@@ -1,14 +1,18 @@
 """Mitsuba's Cornell box at its own sample count: the lightcuts integrators against ``path``.
 
-    python benchmarks/bench_cbox_spp.py [--res 128x128] [--spp 256] [--only NAME ...] [-o rows.json]
+    python benchmarks/bench_cbox_spp.py [--res 128x128] [--spp 256] [--ref-spp 4096]
+        [--only NAME ...] [-o rows.json]
 
 ``../shared/scenes/mitsuba-data/cbox/cbox-rgb.xml``, one process: every integrator renders
 2 spp untimed (kernels), then ``--spp`` timed, one after the other. Prints each one's
-time, its ratio to ``path``'s, the ratio of its image mean to ``path``'s and its shadow
-rays per pixel: the default ``lightcuts`` (stochastic), the bounded estimator with
-``none`` and with ``reconstruction``, each with fresh VPLs per pass (the default) and with
-one VPL set (``fresh_vpls`` false: reconstruction's corners then searched once);
-``--only``: those of them (``path`` always).
+time, its ratio to ``path``'s, the ratio of its image mean to ``path``'s, its shadow rays
+per pixel and, with ``--ref-spp``, its RMSE, relMSE and mean bias against ``path`` at that
+many samples (rendered first, untimed, with another seed). The integrators: the default
+``lightcuts`` (``estimator="auto"``: the stochastic estimator at several samples per
+pixel), the stochastic estimator, the bounded estimator with ``none`` and with
+``reconstruction``, each with fresh VPLs per pass (the default) and with one VPL set
+(``fresh_vpls`` false: reconstruction's corners then searched once); ``--only``: those of
+them (``path`` always).
 """
 import argparse
 import json
@@ -21,6 +25,7 @@ import numpy as np
 CONFIGS = {
     "path": {"type": "path"},
     "lightcuts (default)": {"type": "lightcuts"},
+    "stochastic": {"type": "lightcuts", "estimator": "stochastic"},
     "bounded none": {"type": "lightcuts", "estimator": "bounded"},
     "bounded none, one VPL set": {"type": "lightcuts", "estimator": "bounded", "fresh_vpls": False},
     "bounded reconstruction": {"type": "lightcuts", "estimator": "bounded",
@@ -35,6 +40,7 @@ def main(argv=None) -> list:
     ap.add_argument("--res", default="128x128")
     ap.add_argument("--spp", type=int, default=256)
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--ref-spp", type=int, default=0)
     ap.add_argument("--only", nargs="+", choices=list(CONFIGS), default=list(CONFIGS))
     ap.add_argument("-o", "--output")
     a = ap.parse_args(argv)
@@ -46,6 +52,10 @@ def main(argv=None) -> list:
     w, h = (int(v) for v in a.res.split("x"))
     scene = load_scene(real_scene_path("cbox"), res=(w, h))
     integ = {k: mi.load_dict(v) for k, v in configs.items()}
+    ref_img = None
+    if a.ref_spp:
+        ref_img = np.array(mi.render(scene, integrator=integ["path"], spp=a.ref_spp,
+                                     seed=1234567))[..., :3]
     for i in integ.values():
         mi.render(scene, integrator=i, spp=2)
     times, img = {}, {}
@@ -61,6 +71,11 @@ def main(argv=None) -> list:
                      "vs_path_time": times[k] / times["path"],
                      "mean_vs_path": float(img[k][..., :3].mean() / ref),
                      "rays_per_px": s.get("shadow_rays", 0) / (w * h) if s else None})
+        if ref_img is not None:
+            from lightcuts_mi.metrics import compare
+            m = compare(img[k][..., :3], ref_img, with_flip=False)
+            rows[-1].update(ref_spp=a.ref_spp, rmse=m["rmse"], relmse=m["relmse"],
+                            mean_bias=m["mean_bias"])
         print(json.dumps(rows[-1]), flush=True)
     if a.output:
         from lightcuts_mi.bench import write_rows

@@ -268,7 +268,7 @@ ERROR_CASES = {
     "coherence_with_vpl": (["render", "@cbox", "-o", "x.exr", "--integrator", "vpl",
                             "--coherence", "spatial"], ["--coherence", "lightcuts"]),
     "bad_estimator": (["render", "@cbox", "-o", "x.exr", "--estimator", "bogus"],
-                      ["'estimator'", "bogus", "accepted: bounded, stochastic"]),
+                      ["'estimator'", "bogus", "accepted: auto, bounded, stochastic"]),
     "estimator_with_vpl": (["render", "@cbox", "-o", "x.exr", "--integrator", "vpl",
                             "--estimator", "stochastic"], ["--estimator", "lightcuts"]),
     "unknown_variant": (["render", "@cbox", "-o", "x.exr", "--variant", "foo_rgb"],
@@ -362,7 +362,7 @@ def test_error_line_strips_mitsubas_wrapper():
     e = raised(lambda: mi.load_string('<integrator version="3.0.0" type="lightcuts">'
                                       '<string name="estimator" value="mc"/></integrator>'))
     assert error_line(e) == ("At string (line 1, col 2): integrator 'lightcuts': parameter "
-                             "'estimator': unknown value 'mc'; accepted: bounded, stochastic")
+                             "'estimator': unknown value 'mc'; accepted: auto, bounded, stochastic")
     e = raised(lambda: mi.load_dict({"type": "path", "max_depth": "x"}))   # a C++ plugin
     assert error_line(e) == ('integrator \'path\': The property "max_depth" has the wrong '
                              "type (expected integer, got string)")

@@ -44,29 +44,31 @@ def test_default_image_mean_is_paths(name, depth, tmp_path):
     ref, _ = render_reference(path, max_depth=depth, spp=2048, res=res, spp_per_pass=2048,
                               cache_dir=str(tmp_path), hide_emitters=True)
     keep = ~emitter_pixels(scene)
-    for params, spp in (({}, 4), ({"estimator": "stochastic"}, stochastic_spp)):
+    for params, spp in (({"estimator": "bounded"}, 4),
+                        ({"estimator": "stochastic"}, stochastic_spp)):
         integ = mi.load_dict({"type": "lightcuts", "max_depth": depth, "hide_emitters": True,
                               **params})
         out = compare(np.array(integ.render(scene, seed=1, spp=spp)), ref, mask=keep,
                       with_flip=False)
         print(name, depth, params, round(out["mean_bias"], 4))
-        assert abs(out["mean_bias"]) < (0.02 if params else bound), \
+        stochastic = params["estimator"] == "stochastic"
+        assert abs(out["mean_bias"]) < (0.02 if stochastic else bound), \
             (name, depth, params, out["mean_bias"])
         s = integ.stats
         assert s["max_depth"] == depth and s["indirect_vpls_auto"]
-        if params:
+        if stochastic:
             assert s["indirect"] == "paths" and s["indirect_vpls"] == 0
         else:
             assert s["indirect_vpls"] == VPLOptions.auto_indirect_vpls(res[0] * res[1])
             assert s["indirect_depth"] == depth - 2
 
 
-@pytest.mark.parametrize("params", [{}, {"estimator": "stochastic"}])
+@pytest.mark.parametrize("params", [{"estimator": "bounded"}, {"estimator": "stochastic"}])
 def test_max_depth_2_is_the_direct_only_render(params):
     """``max_depth=2`` gives the image of ``indirect_vpls=0`` (direct light only), bit for
     bit; the default (-1) gives more light."""
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
-    direct = dict(params, indirect="vpls") if params else {}
+    direct = dict(params, indirect="vpls") if params["estimator"] == "stochastic" else params
     imgs = {}
     for label, p in (("depth2", dict(params, max_depth=2)),
                      ("direct", dict(direct, indirect_vpls=0)), ("default", dict(params))):
@@ -74,6 +76,26 @@ def test_max_depth_2_is_the_direct_only_render(params):
         imgs[label] = np.array(integ.render(scene, seed=2, spp=2))
     assert np.array_equal(imgs["depth2"], imgs["direct"])
     assert imgs["default"].mean() > 1.1 * imgs["direct"].mean()
+
+
+@pytest.mark.parametrize("params, spp, ran", [
+    ({}, 1, "bounded"), ({}, 2, "stochastic"), ({"indirect": "paths"}, 1, "stochastic"),
+    ({"coherence": "spatial"}, 2, "bounded"), ({"error_bound": "total"}, 2, "bounded"),
+    ({"estimator": "bounded"}, 2, "bounded")])
+def test_auto_estimator_is_stochastic_with_several_samples(params, spp, ran):
+    """``estimator="auto"`` (the default) renders one sample per pixel with the bounded
+    estimate and several (coherence ``none``) with the stochastic one: the very image of
+    ``estimator="stochastic"`` with the same parameters, its statistics and AOVs."""
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(16, 12))
+    base = {"type": "lightcuts", "area_vpls": 64, "aovs": True}
+    auto = mi.load_dict({**base, **params})
+    img = np.array(auto.render(scene, seed=3, spp=spp))
+    assert auto.stats["estimator"] == ran and auto.stats["spp"] == spp
+    assert img.shape[2] == 3 + len(auto.AOVS) and set(auto.aov_images) == set(auto.AOVS)
+    same = mi.load_dict({**base, **params, "estimator": ran})
+    assert np.array_equal(img, np.array(same.render(scene, seed=3, spp=spp)))
+    if ran == "stochastic" and not params:
+        assert auto.stats["indirect"] == "paths"   # (the stochastic estimator's default)
 
 
 @pytest.mark.parametrize("integrator", ["lightcuts", "vpl"])

@@ -58,7 +58,7 @@ def test_schema_reads_defaults_and_refuses_bad_values_by_name():
     assert S.read(p)["max_cut_size"] == 4000          # a default that depends on another
     for name, bad, msg in (("cut_size", 0, "cut_size' must be >= 1"),
                            ("estimator", "mc", "estimator': unknown value 'mc'; accepted: "
-                            "bounded, stochastic"),
+                            "auto, bounded, stochastic"),
                            ("area_vpls", -1, "area_vpls' must be >= 0")):
         p = mi.Properties()
         p[name] = bad

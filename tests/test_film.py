@@ -25,7 +25,8 @@ def _render(scene, integrator: dict, spp: int = 8, seed: int = 3) -> np.ndarray:
     return np.array(mi.render(scene, integrator=mi.load_dict(integrator), spp=spp, seed=seed))
 
 
-EXACT = {"type": "lightcuts", "error_threshold": 0.0, "area_vpls": 64, "max_depth": 2}
+EXACT = {"type": "lightcuts", "estimator": "bounded", "error_threshold": 0.0, "area_vpls": 64,
+         "max_depth": 2}
 
 
 def test_gaussian_filter_is_honoured_and_matches_vpl():
@@ -71,7 +72,8 @@ def test_crop_window_is_the_window_of_the_full_image():
 
 def test_aov_channels_come_back_from_mi_render():
     scene = _scene({"type": "box"})
-    integ = mi.load_dict({"type": "lightcuts", "aovs": True, "area_vpls": 64})
+    integ = mi.load_dict({"type": "lightcuts", "estimator": "bounded", "aovs": True,
+                          "area_vpls": 64})
     assert integ.aov_names() == ["cut_size", "shadow_rays", "nodes"]
     img = np.array(mi.render(scene, integrator=integ, spp=2, seed=1))
     assert img.shape == (30, 40, 6)
@@ -79,7 +81,8 @@ def test_aov_channels_come_back_from_mi_render():
         assert np.allclose(img[..., 3 + i], integ.aov_images[k], rtol=1e-5), k
     lit = img[..., :3].sum(2) > 0
     assert np.all(img[..., 3][lit] >= 1) and np.all(img[..., 5] >= img[..., 3] - 1e-4)
-    plain = _render(scene, {"type": "lightcuts", "area_vpls": 64}, spp=2, seed=1)
+    plain = _render(scene, {"type": "lightcuts", "estimator": "bounded", "area_vpls": 64},
+                    spp=2, seed=1)
     assert np.allclose(img[..., :3], plain, rtol=1e-5, atol=1e-7)
 
 

@@ -272,7 +272,8 @@ def test_several_passes_share_the_pixel_centres_corners(mode):
     same = dict(VPLS, fresh_vpls=False)   # (the same lights in every pass)
     integ = mi.load_dict({"type": "lightcuts", "coherence": mode, **same})
     one = mi.load_dict({"type": "lightcuts", "coherence": mode, **same})
-    none = np.array(mi.load_dict({"type": "lightcuts", **same}).render(scene, seed=2, spp=spp))
+    none = np.array(mi.load_dict({"type": "lightcuts", "estimator": "bounded", **same}).render(
+        scene, seed=2, spp=spp))
     img = np.array(integ.render(scene, seed=2, spp=spp))
     one.render(scene, seed=2, spp=1)
     st, st1 = integ.stats[mode], one.stats[mode]

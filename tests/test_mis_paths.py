@@ -148,7 +148,7 @@ def test_mis_direct_light_converges_on_glossy_many_lights(tmp_path):
 
 @pytest.mark.parametrize("params, what", [
     ({"max_depth": 0}, "max_depth"), ({"max_depth": -2}, "max_depth"),
-    ({"indirect": "paths"}, "estimator"),
+    ({"indirect": "paths", "estimator": "bounded"}, "estimator"),
     ({"indirect": "paths", "estimator": "stochastic", "indirect_vpls": 64}, "indirect_vpls"),
     ({"indirect": "photons"}, "indirect"), ({"mis_heuristic": "max"}, "mis_heuristic"),
 ])

@@ -4,7 +4,7 @@ Subcommands::
 
     lightcuts-mi render SCENE.xml -o OUT.exr [--integrator lightcuts] [--res 640x480] [--spp 4]
                         [-D name=value ...] [--coherence none] [--error-threshold 0.02]
-                        [--estimator bounded]
+                        [--estimator auto]
                         [--variant llvm_ad_rgb] [--stats-json STATS.json] [--heatmaps]
     lightcuts-mi reference SCENE.xml -o REF.exr [--indirect-depth 0] [--spp 256] [--res WxH]
                         [-D name=value ...] [--hide-emitters] [--variant ...] [--stats-json S.json]

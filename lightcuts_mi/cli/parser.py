@@ -122,9 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--error-threshold", type=float, default=None, metavar="E",
                    help="lightcuts relative error bound per node (default 0.02)")
     r.add_argument("--estimator", default=None, metavar="KIND",
-                   help="lightcuts estimator: bounded (Walter's error-bounded cuts, the "
-                        "default) or stochastic (stochastic lightcuts: unbiased, converges "
-                        "with --spp; coherence " + ", ".join(
+                   help="lightcuts estimator: auto (the default: bounded at --spp 1, "
+                        "stochastic at more with coherence none), bounded (Walter's "
+                        "error-bounded cuts) or stochastic (stochastic lightcuts: unbiased, "
+                        "converges with --spp; coherence " + ", ".join(
                             n for n, m in REGISTRY.items() if "stochastic" in m.estimators)
                    + ")")
     r.add_argument("--heatmaps", action="store_true",

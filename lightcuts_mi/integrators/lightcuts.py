@@ -4,7 +4,10 @@ The VPLs (the same as the ``vpl`` integrator's for the same parameters) are clus
 one light tree per kind (:mod:`lightcuts_mi.lighttree`); every shading point gets a cut
 whose nodes' error bounds are below ``error_threshold`` times its total estimate
 (:mod:`lightcuts_mi.cutsearch`). The ``coherence`` parameter selects how the searches
-share work (:mod:`lightcuts_mi.coherence`).
+share work (:mod:`lightcuts_mi.coherence`). The ``estimator`` is Walter's bounded estimate
+or stochastic lightcuts; by default (``auto``) the bounded one at one sample per pixel and
+the stochastic one at several, where every bounded sample would pay a full cut for an
+error that does not fall (:meth:`LightcutsIntegrator.ran_by`).
 
 XML parameters:
 
@@ -76,13 +79,18 @@ SCHEMA = Schema(
           "point; a point that reaches it before every node meets the threshold is counted "
           "(``cut_limited_points``) and, above 10% of the points, a warning says to raise it",
           minimum=1, default_text='1000 (4000 with ``error_bound="total"``)'),
-    Param("estimator", str, "bounded", "``bounded``: Walter's lightcut estimate (each cut "
+    Param("estimator", str, "auto", "``bounded``: Walter's lightcut estimate (each cut "
           "node's representative); ``stochastic``: stochastic lightcuts (Yuksel 2019), one "
           "light drawn below each node of a cut of at most ``cut_size`` nodes by importance "
           "(:mod:`lightcuts_mi.stochastic`): unbiased, so passes converge; with ``spatial``, "
           "a cluster's common cut is every member's cut as it is; with ``sharing``, the cut "
           "of the point nearest an image block's centre (``block_size`` pixels: the "
-          "real-time paper's tiles); not with ``reconstruction``", choices=tuple(ESTIMATORS)),
+          "real-time paper's tiles); not with ``reconstruction``; ``auto``: per render, "
+          "``stochastic`` when it takes more than one sample per pixel with ``coherence`` "
+          "``none`` and ``error_bound`` ``node`` (the bounded estimate's error does not fall "
+          "with samples, and each costs a full cut: docs/results.md, the default for several "
+          "samples per pixel) or with ``indirect=\"paths\"``, ``bounded`` otherwise; "
+          "``stats[\"estimator\"]`` says which ran", choices=("auto",) + tuple(ESTIMATORS)),
     Param("stochastic_engine", str, "loop", "stochastic with coherence ``none``: ``loop``, "
           "every camera sample's whole path (camera ray, cut, lights, BSDF directions, "
           "Russian roulette) one symbolic loop, one kernel per camera pass "
@@ -165,7 +173,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.error_bound = v["error_bound"]
         self.max_cut_size = v["max_cut_size"]
         self.keep_aovs = v["aovs"]
-        self.estimator = v["estimator"]   #: the estimator's name (the parameter's value)
+        #: the ``estimator`` parameter as given (``auto``: resolved per render, :meth:`ran_by`)
+        self.estimator_param = v["estimator"]
+        #: the estimator's name: the parameter's value; with ``auto``, the one-sample
+        #: estimator (``bounded``, ``stochastic`` with ``indirect="paths"``)
+        self.estimator = v["estimator"] if v["estimator"] != "auto" else \
+            "stochastic" if v["indirect"] == "paths" else "bounded"
+        self._props = mi.Properties(props)   #: (the stochastic twin's, with auto)
+        self._twin = None   #: with auto, the stochastic integrator of several-sample renders
         #: what the estimator decides (:class:`~lightcuts_mi.estimators.EstimatorSpec`)
         self.estimator_spec = ESTIMATORS[self.estimator]
         self.cut_size = v["cut_size"]
@@ -233,6 +248,55 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self.pass_independent = not self.vpl_options.fresh_vpls or all(
             self._seedless(scene, k, t.lights) for k, t in self.trees.items())
         self.materials = self.material_table(scene)
+
+    # ---------------------------------------------------------------- auto
+    def ran_by(self, scene: "mi.Scene", sensor=0, spp: int = 0) -> "LightcutsIntegrator":
+        """The integrator that renders ``spp`` samples per pixel (0: the sensor's sampler's):
+        this one, or with ``estimator="auto"`` at several samples (``coherence`` ``none``,
+        ``error_bound`` ``node``), its stochastic twin (the same parameters, made once)."""
+        if isinstance(sensor, int):
+            sensor = scene.sensors()[sensor]
+        if spp == 0:
+            spp = sensor.sampler().sample_count()
+        if self.estimator_param != "auto" or self.estimator == "stochastic" or spp <= 1 \
+                or self.coherence != "none" or self.error_bound != "node":
+            return self
+        if self._twin is None:
+            props = mi.Properties(self._props)
+            props["estimator"] = "stochastic"
+            self._twin = LightcutsIntegrator(props)
+        self._twin.progress = self.progress
+        return self._twin
+
+    def _adopt(self, ran: "LightcutsIntegrator") -> None:
+        """Take what a render by ``ran`` (the twin) leaves to be read: its statistics and
+        per-pixel images."""
+        self.stats, self.aov_images = ran.stats, ran.aov_images
+        self._aov, self._shape = ran._aov, ran._shape   # (develop's AOVs: aov_values)
+
+    def render(self, scene, sensor=0, seed: int = 0, spp: int = 0, develop: bool = True,
+               evaluate: bool = True):
+        ran = self.ran_by(scene, sensor, spp)
+        if ran is self:
+            return super().render(scene, sensor, seed, spp, develop, evaluate)
+        out = ran.render(scene, sensor, seed, spp, develop, evaluate)
+        self._adopt(ran)
+        return out
+
+    def render_part(self, scene, sensor=0, seed: int = 0, spp: int = 0, passes=None,
+                    tile=None):
+        ran = self.ran_by(scene, sensor, spp)
+        if ran is self:
+            return super().render_part(scene, sensor, seed, spp, passes, tile)
+        sums = ran.render_part(scene, sensor, seed, spp, passes, tile)
+        self._adopt(ran)
+        return sums
+
+    def prime_lights(self, scene, sensor=0) -> None:
+        ran = self.ran_by(scene, sensor)
+        if ran is self:
+            return super().prime_lights(scene, sensor)
+        ran.prime_lights(scene, sensor)
 
     def share_vpls(self, other) -> None:
         """Use ``other``'s VPLs, and its light trees and material table if it is a
