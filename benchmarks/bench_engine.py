@@ -59,7 +59,8 @@ MODES = {"none": {"coherence": "none"}, "spatial": {"coherence": "spatial"},
 VPLS = {"area_vpls": 1024, "env_vpls": 1024, "indirect_vpls": 32000, "indirect_depth": 1,
         "indirect_clamp": 0.05, "vpl_seed": 0}
 #: new-commit parameters set to the old behaviour in the bounded modes (mode: params)
-COMPAT = {"*": {"error_bound": "node", "max_cut_size": 1000, "fresh_vpls": False},
+COMPAT = {"*": {"error_bound": "node", "max_cut_size": 1000, "fresh_vpls": False,
+                "estimator": "bounded"},
           "spatial": {"coarsen_start_cuts": False}}
 STATS = ("time_total_s", "time_vpls_s", "time_prepare_s", "time_camera_s", "time_shading_s",
          "time_cpu_s", "shadow_rays", "nodes_evaluated", "avg_cut_size", "cut_limited_points",

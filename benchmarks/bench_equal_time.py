@@ -15,7 +15,7 @@ at the largest default budget, adds to every side). The modes: ``stochastic`` (t
 ``lightcuts`` with ``estimator="stochastic"``), ``leaf-0.125`` and ``leaf-1`` (the same
 at ``cut_size`` 32 with ``emitter_leaf_size`` 0.125, the larger area emitters' VPLs drawn
 again every pass, or 1, every area emitter a leaf), ``bounded`` (the default
-``lightcuts``), ``path``; ``--cut-sizes`` adds the stochastic mode at each ``cut_size``
+``lightcuts`` at one sample per pixel), ``path``; ``--cut-sizes`` adds the stochastic mode at each ``cut_size``
 (a sweep). The table: relMSE and its ratio to ``path``'s, spp and time of
 each mode per budget, and relMSE x time over ``path``'s (the fits miss a budget by some tens
 of percent; an unbiased image's relMSE falls as 1 / time).
@@ -36,7 +36,7 @@ MODES = {"stochastic": _STOCHASTIC,
          # (the two columns of docs/results.md's table, at the cut size of then)
          "leaf-0.125": dict(_STOCHASTIC, emitter_leaf_size=0.125, cut_size=32),
          "leaf-1": dict(_STOCHASTIC, emitter_leaf_size=1.0, cut_size=32),
-         "bounded": {"type": "lightcuts"},
+         "bounded": {"type": "lightcuts", "estimator": "bounded"},
          "path": {"type": "path"}}
 
 

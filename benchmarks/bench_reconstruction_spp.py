@@ -45,7 +45,7 @@ def main(argv=None) -> list:
 
     w, h = (int(v) for v in a.res.split("x"))
     scene = load_scene(a.scene, res=(w, h))
-    params = {**VPLS, "fresh_vpls": a.fresh_vpls}
+    params = {**VPLS, "fresh_vpls": a.fresh_vpls, "estimator": "bounded"}
     modes = ("none", "reconstruction")
     integ = {m: mi.load_dict({"type": "lightcuts", "coherence": m, **params}) for m in modes}
     for i in integ.values():

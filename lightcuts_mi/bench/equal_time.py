@@ -15,8 +15,8 @@ __all__ = ["EQUAL_TIME_MODES", "equal_time_rows"]
 
 #: (label, integrator dict) of the equal-time sweep; "path" is Mitsuba's own
 EQUAL_TIME_MODES = (
-    ("bounded-none", {"type": "lightcuts", "coherence": "none"}),
-    ("bounded-spatial", {"type": "lightcuts", "coherence": "spatial"}),
+    ("bounded-none", {"type": "lightcuts", "estimator": "bounded", "coherence": "none"}),
+    ("bounded-spatial", {"type": "lightcuts", "estimator": "bounded", "coherence": "spatial"}),
     ("stochastic-none", {"type": "lightcuts", "estimator": "stochastic", "coherence": "none"}),
     ("stochastic-spatial", {"type": "lightcuts", "estimator": "stochastic",
                             "coherence": "spatial"}),
