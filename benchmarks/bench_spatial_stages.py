@@ -8,8 +8,10 @@ One process, the Room's VPLs of :data:`lab.SCENE_VPLS` (the Figure 3 set), one u
 render per mode, then ``--repeats`` renders of ``spatial`` and ``none`` alternated. Every
 search ``spatial`` runs is timed with a sync on each side (``SpatialCoherence.run``
 wrapped) and split into the searches from the roots and those from common cuts (members).
-Per part: points, nodes, seconds, nanoseconds per node and the loop's SIMD packets' busy
-share (lane iterations over packet slots: what a packet's lanes wait for each other);
+Per part: points, nodes, seconds, nanoseconds per node, the loop's SIMD packets' busy
+share (lane iterations over packet slots: what a packet's lanes wait for each other) and
+the refinement iterations per point, its own and its packet's (the start cut's load is
+not counted: each iteration of it loads one start entry);
 ``none``'s beside them (its shading time over its nodes). Medians over the repeats.
 """
 from __future__ import annotations
@@ -81,9 +83,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 got = [x for x in searches if x[0] == part]
                 if got:
                     secs, nodes = sum(x[2] for x in got), sum(x[3] for x in got)
-                    row[part] = {"points": sum(x[1] for x in got), "s": secs, "nodes": nodes,
+                    n, it, slots = (sum(x[i] for x in got) for i in (1, 4, 5))
+                    row[part] = {"points": n, "s": secs, "nodes": nodes,
                                  "ns_per_node": 1e9 * secs / max(nodes, 1),
-                                 "packet_busy": sum(x[4] for x in got) / max(sum(x[5] for x in got), 1)}
+                                 "packet_busy": it / max(slots, 1),
+                                 # refinement iterations per point: its own, and its
+                                 # packet's (the most of its lanes: what it waits for)
+                                 "iterations": it / max(n, 1),
+                                 "packet_iterations": slots / max(n, 1)}
             runs[m].append(row)
     SpatialCoherence.run = plain_run
     med = lambda xs: statistics.median(xs)  # noqa: E731
