@@ -92,6 +92,7 @@ def test_auto_estimator_is_stochastic_with_several_samples(params, spp, ran):
     img = np.array(auto.render(scene, seed=3, spp=spp))
     assert auto.stats["estimator"] == ran and auto.stats["spp"] == spp
     assert img.shape[2] == 3 + len(auto.AOVS) and set(auto.aov_images) == set(auto.AOVS)
+    assert auto.last_vpls is not None and auto.last_vpls.total == auto.stats["vpls_total"]
     same = mi.load_dict({**base, **params, "estimator": ran})
     assert np.array_equal(img, np.array(same.render(scene, seed=3, spp=spp)))
     if ran == "stochastic" and not params:

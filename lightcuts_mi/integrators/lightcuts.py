@@ -269,14 +269,29 @@ class LightcutsIntegrator(ManyLightIntegrator):
         return self._twin
 
     def _adopt(self, ran: "LightcutsIntegrator") -> None:
-        """Take what a render by ``ran`` (the twin) leaves to be read: its statistics and
-        per-pixel images."""
-        self.stats, self.aov_images = ran.stats, ran.aov_images
-        self._aov, self._shape = ran._aov, ran._shape   # (develop's AOVs: aov_values)
+        """Take what a render by ``ran`` (this one or the twin) leaves to be read: its
+        statistics, per-pixel images and lights (:attr:`last_vpls`, :attr:`light_times`)."""
+        # (None for this one: a reference to itself would make Dr.Jit's traversal of the
+        # integrator's attributes recurse)
+        self._last_ran = None if ran is self else ran
+        if ran is not self:
+            self.stats, self.aov_images = ran.stats, ran.aov_images
+            self._aov, self._shape = ran._aov, ran._shape   # (develop's AOVs: aov_values)
+
+    @property
+    def last_vpls(self):
+        ran = getattr(self, "_last_ran", None)
+        return super().last_vpls if ran is None else ran.last_vpls
+
+    @property
+    def light_times(self) -> tuple:
+        ran = getattr(self, "_last_ran", None)
+        return super().light_times if ran is None else ran.light_times
 
     def render(self, scene, sensor=0, seed: int = 0, spp: int = 0, develop: bool = True,
                evaluate: bool = True):
         ran = self.ran_by(scene, sensor, spp)
+        self._adopt(self)
         if ran is self:
             return super().render(scene, sensor, seed, spp, develop, evaluate)
         out = ran.render(scene, sensor, seed, spp, develop, evaluate)
@@ -286,6 +301,7 @@ class LightcutsIntegrator(ManyLightIntegrator):
     def render_part(self, scene, sensor=0, seed: int = 0, spp: int = 0, passes=None,
                     tile=None):
         ran = self.ran_by(scene, sensor, spp)
+        self._adopt(self)
         if ran is self:
             return super().render_part(scene, sensor, seed, spp, passes, tile)
         sums = ran.render_part(scene, sensor, seed, spp, passes, tile)
