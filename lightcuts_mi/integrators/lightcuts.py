@@ -268,13 +268,14 @@ class LightcutsIntegrator(ManyLightIntegrator):
         self._twin.progress = self.progress
         return self._twin
 
-    def _adopt(self, ran: "LightcutsIntegrator") -> None:
-        """Take what a render by ``ran`` (this one or the twin) leaves to be read: its
-        statistics, per-pixel images and lights (:attr:`last_vpls`, :attr:`light_times`)."""
-        # (None for this one: a reference to itself would make Dr.Jit's traversal of the
-        # integrator's attributes recurse)
-        self._last_ran = None if ran is self else ran
-        if ran is not self:
+    def _adopt(self, ran: "LightcutsIntegrator | None") -> None:
+        """Take what a render by the twin ``ran`` leaves to be read: its statistics,
+        per-pixel images and AOV state (the base class's ``render`` develops with them)
+        and its lights (:attr:`last_vpls`, :attr:`light_times`); None: this one rendered.
+        (This one is never stored: a reference to itself would make Dr.Jit's traversal of
+        the integrator's attributes recurse.)"""
+        self._last_ran = ran
+        if ran is not None:
             self.stats, self.aov_images = ran.stats, ran.aov_images
             self._aov, self._shape = ran._aov, ran._shape   # (develop's AOVs: aov_values)
 
@@ -288,21 +289,11 @@ class LightcutsIntegrator(ManyLightIntegrator):
         ran = getattr(self, "_last_ran", None)
         return super().light_times if ran is None else ran.light_times
 
-    def render(self, scene, sensor=0, seed: int = 0, spp: int = 0, develop: bool = True,
-               evaluate: bool = True):
-        ran = self.ran_by(scene, sensor, spp)
-        self._adopt(self)
-        if ran is self:
-            return super().render(scene, sensor, seed, spp, develop, evaluate)
-        out = ran.render(scene, sensor, seed, spp, develop, evaluate)
-        self._adopt(ran)
-        return out
-
     def render_part(self, scene, sensor=0, seed: int = 0, spp: int = 0, passes=None,
                     tile=None):
         ran = self.ran_by(scene, sensor, spp)
-        self._adopt(self)
         if ran is self:
+            self._adopt(None)
             return super().render_part(scene, sensor, seed, spp, passes, tile)
         sums = ran.render_part(scene, sensor, seed, spp, passes, tile)
         self._adopt(ran)
