@@ -13,6 +13,11 @@ share (lane iterations over packet slots: what a packet's lanes wait for each ot
 the refinement iterations per point, its own and its packet's (the start cut's load is
 not counted: each iteration of it loads one start entry);
 ``none``'s beside them (its shading time over its nodes). Medians over the repeats.
+
+``--op-costs``: then what one cut entry's three operations cost, each in a kernel of its
+own over the final cuts' entries of ``none`` (the wavefront's, kept, at most 4M): its
+error bound, its representative's light term (BSDF and geometric term) and its shadow
+ray, nanoseconds per entry (the best of 4), beside ``none``'s nanoseconds per node.
 """
 from __future__ import annotations
 
@@ -38,6 +43,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--res", default="320x240")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--op-costs", action="store_true")
     ap.add_argument("-o", "--output")
     a = ap.parse_args(argv)
     mi.set_variant(a.variant)
@@ -108,10 +114,52 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 out[part]["share_of_time"] = out[part]["s"] / out["total_s"]
         rows.append(out)
         print(json.dumps(out), flush=True)
+    if a.op_costs:
+        rows.append(op_costs(scene, integ["none"], rows[-1]["ns_per_node"]))
+        print(json.dumps(rows[-1]), flush=True)
     if a.output:
         from lightcuts_mi.bench import write_rows
         write_rows(a.output, rows)
     return rows
+
+
+def op_costs(scene, integ, ns_per_node: float, most: int = 1 << 22) -> dict:
+    """Nanoseconds per entry of a bound, a light term and a shadow ray, on the final cuts
+    of ``integ``'s points (its trees, the wavefront's kept cuts)."""
+    from lightcuts_mi.arrays import index_range
+    from lightcuts_mi.cutsearch import CutSearch
+    from lightcuts_mi.shading import camera_pass, light_terms, occluded
+
+    pts = camera_pass(scene, scene.sensors()[0], 0, 1, 6).points[0]
+    cs = CutSearch(scene, integ.trees, integ.materials, integ.error_threshold,
+                   integ.max_cut_size, "node")
+    pdata = cs.point_data(pts)
+    dr.eval(pdata)
+    kind, tree = max(cs.trees.items(), key=lambda kt: kt[1].n_lights)
+    cut = cs.search(pts, keep_cuts=True).cuts[kind]
+    n = min(cut.count, most)
+    take = index_range(0, n)
+    p, node = dr.gather(mi.UInt32, cut.point, take), dr.gather(mi.UInt32, cut.node, take)
+    j = dr.gather(mi.UInt32, tree.rep, node)
+    _, ray, act = light_terms(pts, p, tree.lights, j)
+    dr.eval(p, node, j, ray, act)
+
+    def ns(f) -> float:
+        best = float("inf")
+        for _ in range(4):
+            dr.sync_thread()
+            t0 = time.perf_counter()
+            dr.eval(f())
+            dr.sync_thread()
+            best = min(best, time.perf_counter() - t0)
+        return 1e9 * best / n
+
+    out = {"op_costs": True, "kind": kind, "entries": n,
+           "bound_ns": ns(lambda: cs.bound(tree, pdata, p, node)),
+           "light_term_ns": ns(lambda: light_terms(pts, p, tree.lights, j)[0]),
+           "shadow_ray_ns": ns(lambda: occluded(scene, ray, act)),
+           "none_ns_per_node": ns_per_node}
+    return out
 
 
 if __name__ == "__main__":

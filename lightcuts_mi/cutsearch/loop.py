@@ -10,7 +10,6 @@ written out sorted depth-first (:func:`_depth_first`).
 from __future__ import annotations
 
 import ctypes
-import dataclasses
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -20,7 +19,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..arrays import concat, index_range, mean_rgb, scatter_add
+from ..arrays import concat, index_range, mean_rgb, scatter_add, u32
 from ..shading import ShadingPoints, light_terms, occluded
 from .cut import NO_MERGE, CutResult, Entries, SharedStart, concat_entries, fold, new_counters
 from .rule import lane_rule
@@ -120,28 +119,32 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
 
 def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
           keep: int, policy=None) -> CutResult:
-    """:func:`loop_search` of one batch; the cuts of its first ``keep`` points kept.
-
-    The kernel has fewer lanes than points (:func:`refill_lanes`): a lane that has
-    finished a point's cut writes its results (and kept cut) out and takes the next
-    point from a shared counter, in the same iteration, so that a SIMD packet runs
-    until the points run out, not until its slowest lane's point is done. A lane's
-    iteration is one step: loading a start entry or refining its cut's top node (one
-    light term and shadow ray either way, :func:`split_top`)."""
+    """:func:`loop_search` of one batch; the cuts of its first ``keep`` points kept."""
     P = pts.count
     counters = new_counters()
     dr.eval(pdata)
     trees = list(cs.trees.values())
     start = cs.start_entries(P) if start is None else start
+    # lanes run in the order of interleaved packets of neighbouring points: the
+    # kernel's blocks (one per core for a batch of up to 32K points a core) get
+    # every part of the image, a packet its neighbours (similar cuts)
+    lane_point = _interleaved(P)
+    point = u32(lane_point)
     eps = dr.opaque(mi.Float, cs.error_threshold)
     max_cut = dr.opaque(mi.UInt32, cs.max_cut_size)
-    n_pts = dr.opaque(mi.UInt32, P)
     total_rule = cs.error_bound == "total"
     K = cs.max_cut_size + 2   # (a heap's children are read past its end, masked)
+    # the heap orders (bound, slot) pairs; a slot holds its node's id and M G V (a sift
+    # moves 8 bytes an entry)
+    # (zero-initialized: uninitialized, a kernel run after one with smaller buffers
+    # crashed in a gather, from its stack's leftovers; the cost is 3-4% of the loop)
+    z = lambda T: dr.alloc_local(T, K, dr.zeros(T))  # noqa: E731
+    heap = (z(mi.Float), z(mi.UInt32))
+    slots = (z(mi.UInt32), z(mi.Color3f))
 
-    # the start cut, per kind: each point's entries (contiguous, in order: first and
-    # count per point), read by its lane in the loop (a shared start: each point's row
-    # of the common cuts, read in place)
+    # the start cut: each lane loads its point's entries (contiguous, in order) into its
+    # slots and heap and evaluates them there, in the loop's kernel (no entry array)
+    # (a shared start: each point's row of the common cuts, read in place)
     shared = isinstance(start, SharedStart)
     loads, n_start = [], dr.zeros(mi.UInt32, P)
     for ki, (kind, tree) in enumerate(cs.trees.items()):
@@ -167,147 +170,158 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
                 raise ValueError("search_loop: a policy starts from (point, node) entries")
             st0 = policy.start_state(kind, sp, sn)
             dr.eval(st0)
-        loads.append(_Load(ki, kind, tree, sn, off, cnt,
-                           merge if shared and start.expect is not None else None, st0))
+        loads.append((ki, kind, tree, sn, off, cnt, merge if shared and start.expect is not None
+                      else None, st0))
+    expect = eps * dr.gather(mi.Float, start.expect, point) \
+        if shared and start.expect is not None else None
     if int(dr.max(n_start)[0]) > cs.max_cut_size:
         raise ValueError(f"search_loop: a start cut of {int(dr.max(n_start)[0])} nodes "
                          f"is larger than max_cut_size={cs.max_cut_size}")
-    expects = shared and start.expect is not None
-
-    # per point, written by its lane when its cut is done
-    out = dict(radiance=dr.zeros(mi.Color3f, P), bound=dr.zeros(mi.Float, P),
-               size=dr.zeros(mi.UInt32, P), rays=dr.zeros(mi.UInt32, P),
-               nodes=dr.zeros(mi.UInt32, P), iters=dr.zeros(mi.UInt32, P),
-               limited=dr.zeros(mi.Bool, P))
-    kept = (dr.zeros(mi.UInt32, keep * K), dr.zeros(mi.Color3f, keep * K),
-            dr.zeros(mi.Float, keep * K)) if keep else ()
-    L = refill_lanes(P)
-    taken = dr.zeros(mi.UInt32, 1)   # the points handed out (the shared counter)
-    # the heap orders (bound, slot) pairs; a slot holds its node's id and M G V (a sift
-    # moves 8 bytes an entry)
-    heap, slots = local_buffers(((mi.Float, mi.UInt32), (mi.UInt32, mi.Color3f)), K, L)
-    # per lane, what the policy counts (its settled entries) and the pairs merged
+    total = dr.zeros(mi.Color3d, P)
+    acc = (dr.zeros(mi.Float64, P), dr.zeros(mi.UInt32, P), dr.zeros(mi.Float64, P))
+    count = dr.zeros(mi.UInt32, P)
+    size = dr.zeros(mi.UInt32, P)
+    rays = dr.zeros(mi.UInt32, P)
+    merged = dr.zeros(mi.UInt32, P)
+    # per lane, what the policy counts (its settled entries)
     names = tuple(policy.counts) if policy is not None else ()
+    pcount = tuple(dr.zeros(mi.UInt32, P) for _ in names)
+    for ki, kind, tree, sn, off, cnt, merge, st0 in loads:
+        first = dr.gather(mi.UInt32, off, point)
+        n = dr.gather(mi.UInt32, cnt, point)
 
-    def over(st):
+        def lbody(i, total, acc, count, size, rays, merged, pcount, heap, slots,
+                  ki=ki, kind=kind, tree=tree, sn=sn, first=first, n=n, merge=merge,
+                  st0=st0):
+            m = i < n
+            node = dr.gather(mi.UInt32, sn, first + i, m)
+            err = dr.select(m, cs.bound(tree, pdata, point, node), 0.0)
+            fin = mi.Bool(False)
+            if st0 is not None:   # offered to the policy first
+                state = {f: dr.gather(type(v), v, first + i, m) for f, v in st0.items()}
+                fin, est_s, masks = policy.settle_lanes(
+                    kind, pts, pdata, point, node, state, mi.Float(mean_rgb(total)),
+                    True, err)
+                fin &= m
+                pcount = tuple(c + mi.UInt32(m & masks[f]) for c, f in zip(pcount, names))
+            step = mi.UInt32(1)
+            if merge is not None:   # a sibling pair whose parent is within the threshold
+                par = dr.gather(mi.UInt32, merge, first + i, m)   # of the expected total
+                pair = m & (par != NO_MERGE)
+                err_p = cs.bound(tree, pdata, point, dr.select(pair, par, node))
+                join = pair & (err_p <= expect)
+                node, err = dr.select(join, par, node), dr.select(join, err_p, err)
+                step = dr.select(join, 2, step)
+                merged += mi.UInt32(join)
+            # the entry as CutSearch.evaluate makes it: the representative's M G V and
+            # its shadow ray, the node's bound
+            mg, ray, act = light_terms(pts, point, tree.lights,
+                                       dr.gather(mi.UInt32, tree.rep, node, m), m & ~fin)
+            if cs.visibility:
+                rays += mi.UInt32(act)
+                act &= ~occluded(cs.scene, ray, act)
+            mgv = dr.select(act, mg, 0.0)
+            err = dr.select(fin, 0.0, err)   # (a settled entry is final: no bound)
+            slots[0].write((node << 2) | ki, size, m)
+            slots[1].write(mgv, size, m)
+            count, heap = heap_push(heap, count, (err, mi.UInt32(size)), m & (err > 0))
+            acc = _bound_add(acc, err, True)
+            est = mgv * dr.gather(mi.Color3f, tree.intensity, node, m)
+            if st0 is not None:
+                est = dr.select(fin, est_s, est)
+            return (i + step, total + mi.Color3d(est), acc, count, size + 1, rays, merged,
+                    pcount, heap, slots)
+
+        state = dr.while_loop((dr.zeros(mi.UInt32, P), total, acc, count, size, rays,
+                               merged, pcount, heap, slots), lambda i, *_, n=n: i < n, lbody,
+                              label="cut_load")
+        total, acc, count, size, rays, merged, pcount, heap, slots = state[1:]
+    nodes = mi.UInt32(size)
+    iters = dr.zeros(mi.UInt32, P)
+
+    def over(total, acc, count, size, heap):
         """Whether the cut is refined further, and whether it stopped short of the rule
         (limited) if it is not."""
-        top = st.heap[0].read(0, st.count > 0)
-        return lane_rule(top, st.count, st.size, max_cut, st.total, eps,
-                         st.acc if total_rule else None)
+        top = heap[0].read(0, count > 0)
+        return lane_rule(top, count, size, max_cut, total, eps, acc if total_rule else None)
+
+    def cond(total, acc, count, size, nodes, rays, iters, heap, slots):
+        return over(total, acc, count, size, heap)[0]
 
     def terms(tree, j, m):
-        return light_terms(pts, st_point[0], tree.lights, j, m)
+        return light_terms(pts, point, tree.lights, j, m)
 
     def node_bound(tree, node):
-        return cs.bound(tree, pdata, st_point[0], node)
+        return cs.bound(tree, pdata, point, node)
 
-    st_point = [None]   # (the lanes' points, for terms and node_bound)
-
-    def body(st: _Lane) -> _Lane:
-        has = st.point < n_pts
-        loading = has & (st.j < st.ends[-1])
-        go = has & ~loading & over(st)[0]
-        # a lane whose cut is done writes it out and takes the next point
-        done = ~loading & ~go & st.live
-        fin = done & has
-        p = st.point
-        for f, v in (("radiance", mi.Color3f(st.total)), ("size", st.size), ("rays", st.rays),
-                     ("nodes", st.nodes), ("iters", st.iters), ("limited", over(st)[1])):
-            dr.scatter(out[f], v, p, fin)
-        dr.scatter(out["bound"], mi.Float(heap_sum(st.heap, st.count, fin)), p, fin)
-        if keep:   # its slots and bounds at point * K
-            mine = fin & (p < dr.opaque(mi.UInt32, keep))
-
-            def xbody(i):
-                m = mine & (i < st.size)
-                for o, buf in zip(kept, st.slots):
-                    dr.scatter(o, buf.read(i, m), p * K + i, m)
-                h = mine & (i < st.count)   # (the heap holds the bounds above 0)
-                dr.scatter(kept[2], st.heap[0].read(i, h), p * K + st.heap[1].read(i, h), h)
-                return (i + 1,)
-            dr.while_loop((dr.zeros(mi.UInt32, L),), lambda i: mine & (i < st.size), xbody,
-                          label="cut_out")
-        st.point = dr.select(done, dr.scatter_inc(taken, mi.UInt32(0), done), st.point)
-        st.live = st.point < n_pts
-        new = done & st.live
-        for f in ("j", "count", "size", "nodes", "rays", "iters"):
-            setattr(st, f, dr.select(done, 0, getattr(st, f)))
-        st.total = dr.select(done, 0.0, st.total)
-        st.acc = tuple(dr.select(done, 0, a) for a in st.acc)
-        p = st.point
-        end = mi.UInt32(0)
-        for li, ld in enumerate(loads):
-            end = end + dr.gather(mi.UInt32, ld.cnt, p, new)
-            st.ends[li] = dr.select(new, end, st.ends[li])
-            st.firsts[li] = dr.select(new, dr.gather(mi.UInt32, ld.off, p, new), st.firsts[li])
-        if expects:
-            st.expect = dr.select(new, eps * dr.gather(mi.Float, start.expect, p, new),
-                                  st.expect)
-        loading = st.live & (st.j < st.ends[-1])
-        go &= ~done
-        p = dr.select(st.live, p, 0)   # (a lane past the last point gathers point 0's data)
-        st_point[0] = p
-
-        # one step: the next start entry, or the top node's children
-        loader = _Loader(cs, pts, pdata, p, st, loads, loading, policy, names)
-        sp = split_top(trees, st.heap, st.slots, go, terms, node_bound, loader)
+    def body(total, acc, count, size, nodes, rays, iters, heap, slots):
+        go = over(total, acc, count, size, heap)[0]
+        sp = split_top(trees, heap, slots, go, terms, node_bound)
         act = sp.act
         if cs.visibility:
-            st.rays += mi.UInt32(act)
+            rays += mi.UInt32(act)
             act &= ~occluded(cs.scene, sp.ray, act)
         mgv, est = sp.children_terms(dr.select(act, sp.mg, 0.0))
-        est1 = est[1] if policy is None else dr.select(loader.settled, loader.est_s, est[1])
-        st.total += mi.Color3d(est[0] + est1 - sp.mgv_p * sp.i_p)
+        total += mi.Color3d(est[0] + est[1] - sp.mgv_p * sp.i_p)
         if total_rule:
-            st.acc = _bound_add(st.acc, sp.err_p, False)
+            acc = _bound_add(acc, sp.err_p, False)
             for s in range(2):
-                st.acc = _bound_add(st.acc, sp.err[s], True)
-        st.count, st.heap, st.size = put_children(st.heap, st.count, st.slots, st.size, sp,
-                                                  mgv, go, loading)
-        st.nodes += dr.select(go, 2, mi.UInt32(loading))
-        st.iters += mi.UInt32(go)
-        st.j += loader.step
-        st.merged += mi.UInt32(loader.joined)
-        st.pcount = tuple(c + mi.UInt32(m) for c, m in zip(st.pcount, loader.counted))
-        st.busy += mi.UInt32(loading | go)
+                acc = _bound_add(acc, sp.err[s], True)
+        count, heap, size = put_children(heap, count, slots, size, sp, mgv, go)
+        nodes += 2
+        iters += 1
         if total_rule:   # a running sum within its rounding error of the rule: again
-            tot = dr.maximum(mi.Float(mean_rgb(st.total)), 0.0)
-            unsure = go & (st.acc[1] == 0) & \
-                (dr.abs(st.acc[0] - mi.Float64(eps * tot)) <= st.acc[2])
-            st.acc = (dr.select(unsure, heap_sum(st.heap, st.count, unsure), st.acc[0]),
-                      st.acc[1], dr.select(unsure, 0.0, st.acc[2]))
-        return st
+            tot = dr.maximum(mi.Float(mean_rgb(total)), 0.0)
+            unsure = go & (acc[1] == 0) & \
+                (dr.abs(acc[0] - mi.Float64(eps * tot)) <= acc[2])
+            acc = (dr.select(unsure, heap_sum(heap, count, unsure), acc[0]), acc[1],
+                   dr.select(unsure, 0.0, acc[2]))
+        return total, acc, count, size, nodes, rays, iters, heap, slots
 
-    zu = lambda: dr.zeros(mi.UInt32, L)  # noqa: E731
-    st = _Lane(point=zu() + n_pts, live=dr.full(mi.Bool, True, L), j=zu(),
-               ends=[zu() for _ in loads] or [zu()], firsts=[zu() for _ in loads],
-               expect=dr.zeros(mi.Float, L), total=dr.zeros(mi.Color3d, L),
-               acc=(dr.zeros(mi.Float64, L), zu(), dr.zeros(mi.Float64, L)), count=zu(),
-               size=zu(), nodes=zu(), rays=zu(), iters=zu(), merged=zu(),
-               pcount=tuple(zu() for _ in names), busy=zu(), heap=heap, slots=slots)
-    names_ = [f.name for f in dataclasses.fields(_Lane)]
-    flat = lambda s: tuple(getattr(s, f) for f in names_)  # noqa: E731
-    st = _Lane(*dr.while_loop(flat(st), lambda *a: a[1], lambda *a: flat(body(_Lane(*a))),
-                       label="cut_loop"))
-    with loop_work_units(L, refill=True):
-        dr.eval(out, st.merged, st.pcount, st.busy, *kept)   # (one kernel)
-    for f, c in zip(names, st.pcount):
+    state = dr.while_loop((total, acc, count, size, nodes, rays, iters, heap, slots),
+                          cond, body, label="cut_loop")
+    total, acc, count, size, nodes, rays, iters, heap, slots = state
+    limited = over(total, acc, count, size, heap)[1]
+    bound = mi.Float(heap_sum(heap, count))   # (the cut's leaves have bound 0)
+    radiance = mi.Color3f(total)
+    kept = ()
+    if keep:   # the kept lanes' slots and bounds, at point * K (one kernel with the loop)
+        kept = (dr.zeros(mi.UInt32, keep * K), dr.zeros(mi.Color3f, keep * K),
+                dr.zeros(mi.Float, keep * K))
+        mine = point < dr.opaque(mi.UInt32, keep)
+
+        def xbody(i):
+            m = mine & (i < size)
+            for out, buf in zip(kept, slots):
+                dr.scatter(out, buf.read(i, m), point * K + i, m)
+            h = mine & (i < count)   # (the heap holds the bounds above 0, leaves are 0)
+            dr.scatter(kept[2], heap[0].read(i, h), point * K + heap[1].read(i, h), h)
+            return (i + 1,)
+        dr.while_loop((dr.zeros(mi.UInt32, P),), lambda i: mine & (i < size), xbody,
+                      label="cut_out")
+    with loop_work_units(P):
+        dr.eval(radiance, bound, size, rays, nodes, iters, limited, merged, pcount,
+                *kept)   # (one kernel)
+    for f, c in zip(names, pcount):
         policy.counts[f] += mi.UInt32(int(dr.sum(c)[0]))
-    it = np.asarray(out["iters"], np.int64)
-    busy = np.asarray(st.busy, np.int64)   # (the lanes' steps)
+    it = np.asarray(iters, np.int64)   # (in the lanes' order)
+    lane_of = np.empty(P, np.int64)
+    lane_of[lane_point] = np.arange(P)
+    lane_of = u32(lane_of)
     radiance, bound, size, rays, nodes, limited = (
-        out[f] for f in ("radiance", "bound", "size", "rays", "nodes", "limited"))
+        dr.gather(type(v), v, lane_of) for v in (radiance, bound, size, rays, nodes, limited))
+    dr.eval(radiance, bound, size, rays, nodes, limited)
     counters["steps"] = int(it.max())
     counters["shadow_rays_reused"] = int(it.sum())
     counters["limited_points"] = int(dr.count(limited)[0])
     counters["nodes_evaluated"] = int(dr.sum(nodes)[0])
-    counters["loop_lane_iterations"] = int(busy.sum())
-    counters["loop_lane_slots"] = int(busy.max()) * L
-    W = loop_packet()
-    counters["loop_packet_slots"] = int(np.maximum.reduceat(busy, np.arange(0, L, W)).sum()) * W
-    if expects:
-        counters["start_coarsened"] = int(dr.sum(st.merged)[0])
+    counters["loop_lane_iterations"] = int(it.sum())
+    counters["loop_lane_slots"] = int(it.max()) * P
+    packet = np.arange(P) // LOOP_PACKET
+    counters["loop_packet_slots"] = int(np.maximum.reduceat(it, np.arange(0, P, LOOP_PACKET))
+                                        [packet].sum())
+    if shared and start.expect is not None:
+        counters["start_coarsened"] = int(dr.sum(merged)[0])
     kept_size = dr.gather(mi.UInt32, size, dr.arange(mi.UInt32, keep)) if keep else None
     cuts = _kept_cuts(cs, kept_size, K, *_depth_first(cs, kept_size, K, *kept)) \
         if keep else {}
@@ -315,129 +329,6 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
         cs._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
     counters["shadow_rays"] = int(dr.sum(rays)[0])
     return CutResult(radiance, bound, size, rays, nodes, cuts, counters, depth_first=True)
-
-
-@dataclass
-class _Load:
-    """One light kind's start entries: per point, ``cnt`` entries of ``sn`` from ``off``;
-    ``merge`` (a coarsened shared start), ``st0`` (a policy's entry states)."""
-
-    ki: int
-    kind: str
-    tree: object   #: the DeviceTree
-    sn: "mi.UInt32"
-    off: "mi.UInt32"
-    cnt: "mi.UInt32"
-    merge: "mi.UInt32" = None
-    st0: dict = None
-
-
-@dataclass
-class _Lane:
-    """A lane's state in the loop engine: its point (``P``: none yet) and whether it has
-    points left (``live``), its next start entry ``j`` (per loaded kind, where its entries
-    end in the lane's count and where they begin: ``ends``, ``firsts``), the expected
-    total of a coarsened start, the cut (running total, bound sum, heap ``count``,
-    ``size``, heap and slots) and its counters."""
-
-    point: "mi.UInt32"
-    live: "mi.Bool"
-    j: "mi.UInt32"
-    ends: list
-    firsts: list
-    expect: "mi.Float"
-    total: "mi.Color3d"
-    acc: tuple
-    count: "mi.UInt32"
-    size: "mi.UInt32"
-    nodes: "mi.UInt32"
-    rays: "mi.UInt32"
-    iters: "mi.UInt32"
-    merged: "mi.UInt32"
-    pcount: tuple
-    busy: "mi.UInt32"
-    heap: tuple
-    slots: tuple
-
-
-class _Loader:
-    """The start entries that the loading lanes take in one step of the loop
-    (:func:`split_top`'s ``start``): per tree, the entry's node (and a coarsened start's
-    parent) to bound, then the entry as it is loaded: the parent in place of the pair
-    where its bound is within the threshold of the expected total; a policy's settled
-    entry final, with its estimate and no ray. ``step``: entries taken per lane."""
-
-    def __init__(self, cs, pts, pdata, point, st: _Lane, loads: list, loading, policy,
-                 names: tuple):
-        self.cs, self.pts, self.pdata, self.point, self.st = cs, pts, pdata, point, st
-        self.policy, self.names = policy, names
-        self.by_tree = {ld.ki: (li, ld) for li, ld in enumerate(loads)}
-        self.loading = loading
-        self.step = dr.zeros(mi.UInt32, dr.width(point))
-        self.joined = dr.zeros(mi.Bool, dr.width(point))
-        self.settled = dr.zeros(mi.Bool, dr.width(point))
-        self.est_s = dr.zeros(mi.Color3f, dr.width(point))
-        self.counted = tuple(dr.zeros(mi.Bool, dr.width(point)) for _ in names)
-
-    def nodes(self, ki: int):
-        """(lanes, entry node, node to bound second) of tree ``ki``'s loading lanes, or
-        None where that kind has no start entries."""
-        if ki not in self.by_tree:
-            return None
-        li, ld = self.by_tree[ki]
-        st = self.st
-        lo = st.ends[li - 1] if li else mi.UInt32(0)
-        m = self.loading & (st.j >= lo) & (st.j < st.ends[li])
-        self._e = st.firsts[li] + st.j - lo
-        node = dr.gather(mi.UInt32, ld.sn, self._e, m)
-        self._pair, second = None, node
-        if ld.merge is not None:   # a sibling pair whose parent is within the threshold
-            par = dr.gather(mi.UInt32, ld.merge, self._e, m)   # of the expected total
-            self._pair = m & (par != NO_MERGE)
-            second = dr.select(self._pair, par, node)
-        return m, node, second
-
-    def entry(self, ki: int, m, node, second, err, err2) -> tuple:
-        """The entry that tree ``ki``'s loading lanes ``m`` load, from their
-        :meth:`nodes` and those nodes' bounds: (node, bound, settled)."""
-        li, ld = self.by_tree[ki]
-        step = mi.UInt32(1)
-        if self._pair is not None:
-            join = self._pair & (err2 <= self.st.expect)
-            node, err = dr.select(join, second, node), dr.select(join, err2, err)
-            step = dr.select(join, 2, step)
-            self.joined |= join
-        self.step = dr.select(m, step, self.step)
-        fin = mi.Bool(False)
-        if ld.st0 is not None:   # offered to the policy first
-            state = {f: dr.gather(type(v), v, self._e, m) for f, v in ld.st0.items()}
-            fin, est_s, masks = self.policy.settle_lanes(
-                ld.kind, self.pts, self.pdata, self.point, node, state,
-                mi.Float(mean_rgb(self.st.total)), True, err)
-            fin &= m
-            self.counted = tuple(c | (m & masks[f]) for c, f in zip(self.counted, self.names))
-            self.settled |= fin
-            self.est_s = dr.select(fin, est_s, self.est_s)
-            err = dr.select(fin, 0.0, err)   # (a settled entry is final: no bound)
-        return node, err, fin
-
-
-def local_buffers(types: tuple, K: int, lanes: int) -> tuple:
-    """Per lane, local buffers (``dr.alloc_local``) of ``K`` entries, grouped as
-    ``types`` (a tuple of tuples of types), zeroed by a loop of their own.
-    (Uninitialized, a kernel run after one with smaller buffers crashed in a gather, from
-    its stack's leftovers. Initialized by ``alloc_local``'s value instead, a loop that
-    refines and pushes in one body read other lanes' writes.)"""
-    bufs = tuple(tuple(dr.alloc_local(T, K) for T in g) for g in types)
-
-    def body(i, bufs):
-        for g, tg in zip(bufs, types):
-            for b, T in zip(g, tg):
-                b.write(dr.zeros(T), i)
-        return i + 1, bufs
-    return dr.while_loop((dr.zeros(mi.UInt32, lanes), bufs), lambda i, b: i < K, body,
-                         label="local_zero")[1]
-
 
 def _depth_first(cs, size, K: int, ids, mgv, err) -> tuple:
     """The loop's written-out slots (``K`` per point, the first ``size`` of each in
@@ -504,95 +395,73 @@ def _kept_cuts(cs, size, K: int, ids, mgv, err) -> dict:
     return cuts
 
 
-#: the fewest lanes a kept-cut chunk of :func:`loop_search` holds
+#: lanes of a SIMD packet, for the loop engine's utilization counters (AVX-512 on the LLVM
+#: backend: a packet iterates until its last lane is done)
 LOOP_PACKET = 16
 #: the loop engine's largest max_cut_size: each lane's heap is local memory, on the stack
 #: of the LLVM backend's threads (20 bytes an entry per lane: 2.6 MB per AVX-512 packet)
 LOOP_MAX_CUT = 8192
 #: work units per thread of a loop's kernel (:func:`loop_work_units`)
 LOOP_UNITS_PER_THREAD = 8
-#: SIMD packets per thread of the cut search's kernel on the LLVM backend
-#: (:func:`refill_lanes`): a thread runs its work unit's packets one after the other,
-#: so those after the first find the points taken and do one each
-LOOP_REFILL_PACKETS = 1
-#: the cut search's lanes on a GPU (:func:`refill_lanes`): about as many as are resident
-LOOP_GPU_LANES = 1 << 18
 #: the most kept-cut entries (``max_cut_size + 2`` a point) of one loop: 16 bytes each
 LOOP_KEEP_ENTRIES = 1 << 24
 #: bounds above it are counted, not summed, in the loop engine's running sums
 BIG_BOUND = 1e30
 
 
-def _llvm_api():
+def _block_size_api():
     """Dr.Jit-core's getter and setter of the LLVM backend's work unit (lanes a thread
-    takes at a time) and its vector width, or None where the library does not export
-    them."""
+    takes at a time), or None where the library does not export them."""
     try:
         lib = ctypes.CDLL(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so"))
         get, put = lib["_Z19jit_llvm_block_sizev"], lib["_Z23jit_llvm_set_block_sizej"]
-        width = lib["_Z21jit_llvm_vector_widthv"]
     except (OSError, AttributeError):
         return None
-    get.restype, put.argtypes, width.restype = ctypes.c_uint32, [ctypes.c_uint32], \
-        ctypes.c_uint32
-    return get, put, width
+    get.restype, put.argtypes = ctypes.c_uint32, [ctypes.c_uint32]
+    return get, put
 
 
-_LLVM_API = []   # [(get, put, width) or None], once
-
-
-def _api():
-    if not _LLVM_API:
-        _LLVM_API.append(_llvm_api() if dr.backend_v(mi.Float) == dr.JitBackend.LLVM
-                         else None)
-    return _LLVM_API[0]
-
-
-def loop_packet() -> int:
-    """Lanes of a SIMD packet (the LLVM backend's vector width; a GPU's warp): a packet
-    iterates until its last lane is done."""
-    api = _api()
-    if api is None:
-        return 32 if dr.backend_v(mi.Float) == dr.JitBackend.CUDA else LOOP_PACKET
-    return max(int(api[2]()), 1)
-
-
-def refill_lanes(points: int) -> int:
-    """Lanes of the cut search's kernel for ``points`` points (each lane takes the next
-    point when it is done with one): on the LLVM backend, :data:`LOOP_REFILL_PACKETS`
-    packets per thread (:func:`loop_work_units` with ``refill``), all of them running
-    at once; on a GPU, :data:`LOOP_GPU_LANES`."""
-    if _api() is None:
-        return max(min(points, LOOP_GPU_LANES), 1)
-    lanes = max(dr.thread_count(), 1) * loop_packet() * LOOP_REFILL_PACKETS
-    return max(min(points, lanes), 1)
+_BLOCK_API = []   # [(get, put) or None], once
 
 
 @contextmanager
-def loop_work_units(lanes: int, refill: bool = False) -> Iterator[None]:
+def loop_work_units(lanes: int) -> Iterator[None]:
     """Kernels launched inside it (on the LLVM backend) split their lanes into work units
     of about ``lanes / (LOOP_UNITS_PER_THREAD x threads)`` (a power of two), between 256
-    and the default; ``refill`` (the cut search, :func:`refill_lanes`): of
-    :data:`LOOP_REFILL_PACKETS` packets, one unit per thread.
+    and the default.
     Dr.Jit's default unit is 16,384 lanes, one thread's at a time: a loop over the 6K
     representatives of a frame then runs on one core, and the end of a 64K-point batch
     waits on the last unit's slowest packets. A loop's lanes cost far more than a
     unit's start, so small units balance the threads at no cost."""
-    api = _api()
+    if not _BLOCK_API:
+        _BLOCK_API.append(_block_size_api() if dr.backend_v(mi.Float) == dr.JitBackend.LLVM
+                          else None)
+    api = _BLOCK_API[0]
     if api is None:
         yield
         return
-    get, put, _ = api
+    get, put = api
     old = get()
-    if refill:
-        put(int(loop_packet() * LOOP_REFILL_PACKETS))
-    else:
-        want = lanes // (LOOP_UNITS_PER_THREAD * max(dr.thread_count(), 1))
-        put(int(min(1 << max(8, max(want, 1).bit_length() - 1), old)))   # (a power of two)
+    want = lanes // (LOOP_UNITS_PER_THREAD * max(dr.thread_count(), 1))
+    put(int(min(1 << max(8, max(want, 1).bit_length() - 1), old)))   # (a power of two)
     try:
         yield
     finally:
         put(old)
+
+
+def _interleaved(n: int, packet: int = LOOP_PACKET, groups: int = 64) -> np.ndarray:
+    """A permutation of ``range(n)`` by packets of ``packet`` consecutive points: packet q
+    of the points goes to the lanes of class ``q % groups``, the classes one after the
+    other (a partial last packet last), so any contiguous half (quarter, ...) of the lanes
+    holds packets from all over the batch."""
+    npk = -(-n // packet)
+    q = np.arange(npk)
+    key = (q % groups) * npk + q // groups
+    if n % packet:
+        key[-1] = groups * npk
+    lanes = (np.argsort(key, kind="stable")[:, None] * packet + np.arange(packet)).ravel()
+    return lanes[lanes < n]
 
 
 def _bound_add(acc: tuple, err, add: bool) -> tuple:
@@ -640,16 +509,12 @@ class Split:
         return mgv, [mgv[0] * self.inten[0], mgv[1] * self.inten[1]]
 
 
-def split_top(trees: list, heap: tuple, slots: tuple, go, terms, bound, start=None) -> Split:
+def split_top(trees: list, heap: tuple, slots: tuple, go, terms, bound) -> Split:
     """Pop the top of the lanes' heaps (``go``) and find its children, per tree on its
     kind's lanes: ``terms(tree, j, m)`` the unshadowed ``(M G, ray, active)`` of light
     ``j`` at the lanes' points, ``bound(tree, node)`` the bounds there. (Local memory
     accesses are not masked by a loop: a packet's finished lanes would follow their
-    garbage out of bounds, so every access is masked by ``go``.)
-
-    ``start`` (the loop engine's :class:`_Loader`): its loading lanes take a start entry
-    in the same step, as the right child of a parent they do not have: the two bounds
-    and the light term are evaluated once per lane, whichever it does."""
+    garbage out of bounds, so every access is masked by ``go``.)"""
     n = dr.width(go)
     err_p = heap[0].read(0, go)
     slot_p = heap[1].read(0, go)
@@ -669,47 +534,31 @@ def split_top(trees: list, heap: tuple, slots: tuple, go, terms, bound, start=No
         c = [dr.gather(mi.UInt32, tree.left, node, m), dr.gather(mi.UInt32, tree.right, node, m)]
         lr = dr.gather(mi.UInt32, tree.rep, c[0], m) == dr.gather(mi.UInt32, tree.rep, node, m)
         j = dr.gather(mi.UInt32, tree.rep, dr.select(lr, c[1], c[0]), m)
-        load = start.nodes(ki) if start is not None else None
-        e = [bound(tree, c[s] if load is None else dr.select(load[0], load[1 + s], c[s]))
-             for s in range(2)]
-        mt = m
-        if load is not None:   # the loading lanes' entry, in the right child's place
-            ml = load[0]
-            entry, err_e, settled = start.entry(ki, *load, e[0], e[1])
-            c[1], e[1] = dr.select(ml, entry, c[1]), dr.select(ml, err_e, e[1])
-            e[0] = dr.select(ml, 0.0, e[0])
-            j = dr.select(ml, dr.gather(mi.UInt32, tree.rep, entry, ml), j)
-            kind = dr.select(ml, ki, kind)
-            left_reuses |= ml
-            mt = m | (ml & ~settled)
-            m = m | ml
-        mg_k, ray_k, act_k = terms(tree, j, mt)
+        mg_k, ray_k, act_k = terms(tree, j, m)
         for s in range(2):
             child[s] = dr.select(m, c[s], child[s])
-            err[s] = dr.select(m, e[s], err[s])
+            err[s] = dr.select(m, bound(tree, c[s]), err[s])
             inten[s] = dr.select(m, dr.gather(mi.Color3f, tree.intensity, c[s], m), inten[s])
-        i_p = dr.select(m & go, dr.gather(mi.Color3f, tree.intensity, node, m & go), i_p)
+        i_p = dr.select(m, dr.gather(mi.Color3f, tree.intensity, node, m), i_p)
         left_reuses |= m & lr
         mg = dr.select(m, mg_k, mg)
-        act |= mt & act_k
+        act |= m & act_k
         ray = ray_k if ray is None else dr.select(m, ray_k, ray)
     return Split(err_p, slot_p, mgv_p, kind, i_p, child, err, inten, left_reuses, mg, ray, act)
 
 
-def put_children(heap: tuple, count, slots: tuple, size, sp: Split, mgv: list, go,
-                 load=False) -> tuple:
+def put_children(heap: tuple, count, slots: tuple, size, sp: Split, mgv: list, go) -> tuple:
     """The second half of the step: the left child in its parent's slot, the right one in
     the next free one (with their ``M G V``), the heap's top replaced by the left child and
-    the right one pushed (leaves, bound 0, stay out of the heap); ``load``: lanes that
-    put a start entry (the right child) alone. Returns (count, heap, size)."""
-    put = go | mi.Bool(load)
+    the right one pushed (leaves, bound 0, stay out of the heap). Returns (count, heap,
+    size)."""
     slot = [sp.slot_p, mi.UInt32(size)]
-    for s, m in ((0, go), (1, put)):
-        slots[0].write((sp.child[s] << 2) | sp.kind, slot[s], m)
-        slots[1].write(mgv[s], slot[s], m)
+    for s in range(2):
+        slots[0].write((sp.child[s] << 2) | sp.kind, slot[s], go)
+        slots[1].write(mgv[s], slot[s], go)
     count, heap = heap_replace_top(heap, count, (sp.err[0], slot[0]), sp.err[0] > 0, go)
-    count, heap = heap_push(heap, count, (sp.err[1], slot[1]), put & (sp.err[1] > 0))
-    return count, heap, dr.select(put, size + 1, size)
+    count, heap = heap_push(heap, count, (sp.err[1], slot[1]), go & (sp.err[1] > 0))
+    return count, heap, dr.select(go, size + 1, size)
 
 
 def heap_sum(heap: tuple, count, active=True) -> "mi.Float64":
