@@ -38,7 +38,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .cutsearch import heap_push, lane_rule, loop_work_units, put_children, split_top
-from .shading import CameraPass, camera_rays, light_terms_at, skip_area_emitters
+from .shading import CameraPass, camera_rays, light_terms_at, light_terms_lanes, skip_area_emitters
 from .stochastic import NO_LEAF, LightSampler, mis_weight
 
 #: the lane's hash key term per cut slot (per vertex and level: LightSampler's)
@@ -228,11 +228,13 @@ class PathLoop:
             top = heap[0].read(0, refine & (count > 0))
             return refine & lane_rule(top, count, size, c["cut_size"], total, c["eps"])[0]
 
-        def terms(tree, j, m):
-            return light_terms_at(si, bsdf, tree.lights, j, m)
+        lights = [t.lights for t in trees]
 
-        def bound(tree, node):
-            return s.bound_at(tree, pd, node)
+        def terms(kind, j, m):
+            return light_terms_lanes(si, bsdf, lights, kind, j, m)
+
+        def bound(kind, node):
+            return s.bound_lanes(trees, pd, kind, node)
 
         def body(total, count, size, heap, slots):
             go = go_on(total, count, size, heap)

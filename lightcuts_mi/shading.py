@@ -439,8 +439,26 @@ def light_terms_at(si: "mi.SurfaceInteraction3f", bsdf, lights: PointLights, j: 
                    active=True):
     """:func:`light_terms` of the lanes' own points (``si``, ``bsdf``: one per lane; the
     path loop's vertices)."""
-    wi, dist, G = geometry(lights, j, si.p, active)
-    active = mi.Bool(active) & (G > 0)
+    return light_terms_lanes(si, bsdf, [lights], 0, j, active)
+
+
+def light_terms_lanes(si: "mi.SurfaceInteraction3f", bsdf, lights: list, kind,
+                      j: "mi.UInt32", active=True):
+    """:func:`light_terms_at` of lanes whose light ``j`` is of ``lights[kind]`` (``kind``
+    per lane, or one int): each kind's geometric term and shadow ray on its lanes,
+    selected, then one BSDF evaluation for all of them (the loop engine's step, however
+    many kinds its lanes have)."""
+    active = mi.Bool(active)
+    wi = G = ray = None
+    for ki, lk in enumerate(lights):
+        m = active & (kind == ki)
+        w_k, d_k, g_k = geometry(lk, j, si.p, m)
+        r_k = shadow_ray(si, lk, w_k, d_k)
+        if wi is None:
+            wi, G, ray = w_k, dr.select(m, g_k, 0.0), r_k
+        else:
+            wi, G, ray = dr.select(m, w_k, wi), dr.select(m, g_k, G), dr.select(m, r_k, ray)
+    active &= G > 0
     M = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, si.to_local(wi), active))
     mg = dr.select(active, M * G, 0.0)
-    return mg, shadow_ray(si, lights, wi, dist), active & (dr.max(mg) > 0)
+    return mg, ray, active & (dr.max(mg) > 0)

@@ -20,7 +20,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..arrays import concat, index_range, mean_rgb, scatter_add, u32
-from ..shading import ShadingPoints, light_terms, occluded
+from ..shading import ShadingPoints, light_terms, light_terms_lanes, occluded
 from .cut import NO_MERGE, CutResult, Entries, SharedStart, concat_entries, fold, new_counters
 from .rule import lane_rule
 
@@ -248,11 +248,15 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
     def cond(total, acc, count, size, nodes, rays, iters, heap, slots):
         return over(total, acc, count, size, heap)[0]
 
-    def terms(tree, j, m):
-        return light_terms(pts, point, tree.lights, j, m)
+    lights = [t.lights for t in trees]
 
-    def node_bound(tree, node):
-        return cs.bound(tree, pdata, point, node)
+    def terms(kind, j, m):
+        si = dr.gather(mi.SurfaceInteraction3f, pts.si, point, m)
+        return light_terms_lanes(si, dr.gather(mi.BSDFPtr, pts.bsdf, point, m), lights,
+                                 kind, j, m)
+
+    def node_bound(kind, node):
+        return cs.bound_lanes(trees, cs.entry_data(pdata, point), kind, node)
 
     def body(total, acc, count, size, nodes, rays, iters, heap, slots):
         go = over(total, acc, count, size, heap)[0]
@@ -511,8 +515,11 @@ class Split:
 
 def split_top(trees: list, heap: tuple, slots: tuple, go, terms, bound) -> Split:
     """Pop the top of the lanes' heaps (``go``) and find its children, per tree on its
-    kind's lanes: ``terms(tree, j, m)`` the unshadowed ``(M G, ray, active)`` of light
-    ``j`` at the lanes' points, ``bound(tree, node)`` the bounds there. (Local memory
+    kind's lanes; then, on all lanes at once (each lane's tree ``trees[kind]``),
+    ``terms(kind, j, m)`` the unshadowed ``(M G, ray, active)`` of light ``j`` at the
+    lanes' points (:func:`~lightcuts_mi.shading.light_terms_lanes`) and the children's
+    bounds there, ``bound(kind, node)`` (:meth:`~.search.CutSearch.bound_lanes`): one
+    BSDF evaluation and one material bound a child, however many kinds. (Local memory
     accesses are not masked by a loop: a packet's finished lanes would follow their
     garbage out of bounds, so every access is masked by ``go``.)"""
     n = dr.width(go)
@@ -522,28 +529,24 @@ def split_top(trees: list, heap: tuple, slots: tuple, go, terms, bound) -> Split
     mgv_p = slots[1].read(slot_p, go)
     kind, node = id_p & 3, id_p >> 2
     child = [dr.zeros(mi.UInt32, n), dr.zeros(mi.UInt32, n)]
-    err = [dr.zeros(mi.Float, n), dr.zeros(mi.Float, n)]
     inten = [dr.zeros(mi.Color3f, n), dr.zeros(mi.Color3f, n)]
     i_p = dr.zeros(mi.Color3f, n)
     left_reuses = dr.zeros(mi.Bool, n)
-    mg = dr.zeros(mi.Color3f, n)
-    act = dr.zeros(mi.Bool, n)
-    ray = None
+    light = dr.zeros(mi.UInt32, n)
     for ki, tree in enumerate(trees):
         m = go & (kind == ki)
         c = [dr.gather(mi.UInt32, tree.left, node, m), dr.gather(mi.UInt32, tree.right, node, m)]
         lr = dr.gather(mi.UInt32, tree.rep, c[0], m) == dr.gather(mi.UInt32, tree.rep, node, m)
-        j = dr.gather(mi.UInt32, tree.rep, dr.select(lr, c[1], c[0]), m)
-        mg_k, ray_k, act_k = terms(tree, j, m)
+        light = dr.select(m, dr.gather(mi.UInt32, tree.rep, dr.select(lr, c[1], c[0]), m),
+                          light)
         for s in range(2):
             child[s] = dr.select(m, c[s], child[s])
-            err[s] = dr.select(m, bound(tree, c[s]), err[s])
             inten[s] = dr.select(m, dr.gather(mi.Color3f, tree.intensity, c[s], m), inten[s])
         i_p = dr.select(m, dr.gather(mi.Color3f, tree.intensity, node, m), i_p)
         left_reuses |= m & lr
-        mg = dr.select(m, mg_k, mg)
-        act |= m & act_k
-        ray = ray_k if ray is None else dr.select(m, ray_k, ray)
+    mg, ray, act = terms(kind, light, go)
+    act &= go
+    err = [dr.select(go, bound(kind, child[s]), 0.0) for s in range(2)]
     return Split(err_p, slot_p, mgv_p, kind, i_p, child, err, inten, left_reuses, mg, ray, act)
 
 

@@ -139,32 +139,54 @@ class CutSearch:
         """:meth:`bound` of entries whose point data ``pd`` is their own
         (:meth:`entry_data`, or a path vertex's :meth:`point_data_at`); ``adjust(x, bmin,
         bmax, g_up)``: a policy's geometric bound."""
-        x, bmin, bmax, axis, cos_half, clamp = self.node_data(tree, pd, node)
-        g_up = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
-        if adjust is not None:
-            g_up = adjust(x, bmin, bmax, g_up)
-        m_up = self.m_up(tree, pd, x, bmin, bmax)
-        I = dr.gather(mi.Color3f, tree.intensity, node)
-        leaf = node < tree.n_lights
-        err = dr.select(leaf | ~(mean_rgb(I) > 0), 0.0, mean_rgb(mi.Color3f(m_up) * I) * g_up)
+        return self.bound_lanes([tree], pd, 0, node, adjust)
+
+    def bound_lanes(self, trees: list, pd: dict, kind, node, adjust=None) -> "mi.Float":
+        """:meth:`bound_at` of lanes whose node is in tree ``trees[kind]`` (``kind`` per
+        lane, or one int): each tree's node data and geometric bound on its lanes,
+        selected, then one material bound for all of them (the costly part, once however
+        many kinds the lanes have)."""
+        x = mi.Point3f(pd["x"])
+        rmin = rmax = g_up = I = leaf = None
+        for ki, tree in enumerate(trees):
+            m = kind == ki
+            _, bmin, bmax, axis, cos_half, clamp = self.node_data(tree, pd, node, m)
+            g = g_upper(tree.kind, x, bmin, bmax, axis, cos_half, clamp)
+            if adjust is not None:
+                g = adjust(x, bmin, bmax, g)
+            lo, hi = self.rel_box(tree.kind, x, bmin, bmax)
+            i_k = dr.gather(mi.Color3f, tree.intensity, node, m)
+            leaf_k = node < tree.n_lights
+            if g_up is None:
+                rmin, rmax, g_up, I, leaf = lo, hi, g, i_k, leaf_k
+            else:
+                rmin, rmax, g_up = dr.select(m, lo, rmin), dr.select(m, hi, rmax), \
+                    dr.select(m, g, g_up)
+                I, leaf = dr.select(m, i_k, I), dr.select(m, leaf_k, leaf)
+        m_up = mi.Color3f(m_upper(pd["pm"], pd["n"], pd["wo"], rmin, rmax, self.glossy))
+        err = dr.select(leaf | ~(mean_rgb(I) > 0), 0.0, mean_rgb(m_up * I) * g_up)
         return dr.select(dr.isnan(err), dr.inf, err)
 
     @staticmethod
-    def node_data(tree: DeviceTree, pd: dict, node) -> tuple:
+    def rel_box(kind: str, x, bmin, bmax) -> tuple:
+        """A node's box of directions from the points ``x``: its own box for directional
+        lights (their positions are directions), else the box relative to ``x``."""
+        if kind == "directional":
+            return bmin, bmax
+        return bmin - mi.Vector3f(x), bmax - mi.Vector3f(x)
+
+    @staticmethod
+    def node_data(tree: DeviceTree, pd: dict, node, active=True) -> tuple:
         """The point's position and the node's box, cone and clamp, per entry (``pd``: the
         entries' own point data, :meth:`entry_data` or :meth:`point_data_at`)."""
-        return (mi.Point3f(pd["x"]),
-                dr.gather(mi.Vector3f, tree.bmin, node), dr.gather(mi.Vector3f, tree.bmax, node),
-                dr.gather(mi.Vector3f, tree.axis, node), dr.gather(mi.Float, tree.cos_half, node),
-                dr.gather(mi.Float, tree.clamp, node))
+        g = lambda T, v: dr.gather(T, v, node, active)  # noqa: E731
+        return (mi.Point3f(pd["x"]), g(mi.Vector3f, tree.bmin), g(mi.Vector3f, tree.bmax),
+                g(mi.Vector3f, tree.axis), g(mi.Float, tree.cos_half), g(mi.Float, tree.clamp))
 
     def m_up(self, tree: DeviceTree, pd: dict, x, bmin, bmax) -> "mi.Color3f":
         """``M_up``: the material bound over the node's box of directions at the entries'
         points (``pd``: their own point data)."""
-        if tree.kind == "directional":
-            rmin, rmax = bmin, bmax
-        else:
-            rmin, rmax = bmin - mi.Vector3f(x), bmax - mi.Vector3f(x)
+        rmin, rmax = self.rel_box(tree.kind, x, bmin, bmax)
         return mi.Color3f(m_upper(pd["pm"], pd["n"], pd["wo"], rmin, rmax, self.glossy))
 
     def evaluate(self, tree: DeviceTree, pts: ShadingPoints, pdata: dict, point, node,
