@@ -47,8 +47,9 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
     and the cut is below ``max_cut_size``, replaces it by its children: the left child
     takes its parent's slot, the right one the next free one; the child with the
     parent's representative reuses its ``M G V``, the other costs one BSDF evaluation
-    and one shadow ray. The children's terms are evaluated per tree on the lanes of
-    that tree's kind (one shadow ray per iteration for all of them). ``keep_cuts``
+    and one shadow ray. The children's tree data are read per tree on the lanes of that
+    tree's kind; their bounds, the BSDF term and the shadow ray are evaluated once for
+    all lanes, whatever their kinds (:func:`split_top`). ``keep_cuts``
     (True, or a count n: the cuts of the first n points only): the lanes write their
     slots and bounds out at the end of the same kernel (``max_cut_size + 2`` entries per
     point, in chunks of at most :data:`LOOP_KEEP_ENTRIES`), sorted by
