@@ -443,7 +443,7 @@ def light_terms_at(si: "mi.SurfaceInteraction3f", bsdf, lights: PointLights, j: 
 
 
 def light_terms_lanes(si: "mi.SurfaceInteraction3f", bsdf, lights: list, kind,
-                      j: "mi.UInt32", active=True):
+                      j: "mi.UInt32", active=True) -> tuple:
     """:func:`light_terms_at` of lanes whose light ``j`` is of ``lights[kind]`` (``kind``
     per lane, or one int): each kind's geometric term and shadow ray on its lanes,
     selected, then one BSDF evaluation for all of them (the loop engine's step, however
