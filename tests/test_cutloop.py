@@ -267,3 +267,38 @@ def test_local_heap_pops_the_largest_bound_per_lane():
             if v2[t, p] > 0.4 and len(h) < K - 2:
                 h.append(v2[t, p])
         assert count[p] == len(h) and abs(total[p] - sum(h)) < 1e-4
+
+
+def test_bound_and_light_terms_of_mixed_kind_lanes_are_each_kinds_own():
+    """``bound_lanes`` and ``light_terms_lanes`` (one material bound and one BSDF term for
+    lanes of several light kinds) give each lane what its own tree's ``bound_at`` and
+    ``light_terms`` give, bit for bit, on random (point, node) pairs of a two-kind scene."""
+    from lightcuts_mi.shading import light_terms, light_terms_lanes
+
+    _, _, _, cam, search = _searches("glossy_delta.xml")
+    trees = list(search.trees.values())
+    assert len(trees) == 2
+    pts = cam.points[0]
+    pdata = search.point_data(pts)
+    rng = np.random.default_rng(3)
+    n = 4096
+    p = mi.UInt32(rng.integers(0, pts.count, n).astype(np.uint32))
+    kind = rng.integers(0, 2, n)
+    node = np.array([rng.integers(0, dr.width(trees[k].rep)) for k in kind], np.uint32)
+    k_dr, n_dr = mi.UInt32(kind.astype(np.uint32)), mi.UInt32(node)
+    pd = search.entry_data(pdata, p)
+    mixed = np.array(search.bound_lanes(trees, pd, k_dr, n_dr))
+    si = dr.gather(mi.SurfaceInteraction3f, pts.si, p)
+    bsdf = dr.gather(mi.BSDFPtr, pts.bsdf, p)
+    j = np.array([np.array(trees[k].rep)[v] for k, v in zip(kind, node)], np.uint32)
+    mg, _, act = light_terms_lanes(si, bsdf, [t.lights for t in trees], k_dr, mi.UInt32(j))
+    mg, act = np.array(mg), np.array(act)
+    for k, tree in enumerate(trees):
+        sel_nodes = mi.UInt32(np.where(kind == k, node, 0).astype(np.uint32))
+        own = np.array(search.bound_at(tree, pd, sel_nodes))
+        sel = kind == k
+        assert np.array_equal(mixed[sel], own[sel]), k
+        mg_k, _, act_k = light_terms(pts, p, tree.lights,
+                                     mi.UInt32(np.where(sel, j, 0).astype(np.uint32)))
+        assert np.array_equal(mg[:, sel], np.array(mg_k)[:, sel]), k
+        assert np.array_equal(act[sel], np.array(act_k)[sel]), k
