@@ -1,7 +1,7 @@
 """Reconstruction cuts with several eye rays per pixel against ``none``, side by side.
 
     python benchmarks/bench_reconstruction_spp.py [--scene scenes/room.xml] [--res 1024x768] \
-        [--spp 4] [--rounds 1] [--fresh-vpls] [-o rows.json]
+        [--spp 4] [--rounds 1] [--fresh-vpls] [--params JSON] [-o rows.json]
 
 One process; both integrators render once at 1 spp untimed (VPLs, trees, kernels), then
 ``--rounds`` timed renders of ``--spp`` each, the modes alternated. Without
@@ -37,6 +37,8 @@ def main(argv=None) -> list:
     ap.add_argument("--spp", type=int, default=4)
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--fresh-vpls", action="store_true")
+    ap.add_argument("--params", default="{}", help="JSON: more parameters of "
+                    "reconstruction's integrator (e.g. '{\"min_block\": 1}')")
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("-o", "--output")
     a = ap.parse_args(argv)
@@ -47,7 +49,9 @@ def main(argv=None) -> list:
     scene = load_scene(a.scene, res=(w, h))
     params = {**VPLS, "fresh_vpls": a.fresh_vpls, "estimator": "bounded"}
     modes = ("none", "reconstruction")
-    integ = {m: mi.load_dict({"type": "lightcuts", "coherence": m, **params}) for m in modes}
+    extra = json.loads(a.params)
+    integ = {m: mi.load_dict({"type": "lightcuts", "coherence": m, **params,
+                              **(extra if m != "none" else {})}) for m in modes}
     for i in integ.values():
         i.render(scene, seed=0, spp=1)
     times, img, stats = {m: [] for m in modes}, {}, {}
@@ -61,7 +65,8 @@ def main(argv=None) -> list:
     for m in modes:
         s = stats[m]
         row = {"scene": os.path.basename(a.scene), "res": a.res, "spp": a.spp,
-               "fresh_vpls": a.fresh_vpls, "mode": m, "time_s": statistics.median(times[m]),
+               "fresh_vpls": a.fresh_vpls, "mode": m, "params": extra if m != "none" else {},
+               "time_s": statistics.median(times[m]),
                "times_s": times[m], "rays_per_px": s["shadow_rays"] / (w * h),
                "nodes_per_px": s["nodes_evaluated"] / (w * h), "cut_engine": s["cut_engine"]}
         if m != "none":

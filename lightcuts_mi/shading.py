@@ -423,8 +423,10 @@ def exact_sum(scene: "mi.Scene", lights: list, pts: ShadingPoints, max_lanes: in
 
 
 def light_terms(pts: ShadingPoints, pidx: "mi.UInt32", lights: PointLights, j: "mi.UInt32",
-                active=True):
-    """Unshadowed ``M * G`` of light ``j`` at shading point ``pidx`` and its shadow ray.
+                active=True, material: bool = False):
+    """Unshadowed ``M * G`` of light ``j`` at shading point ``pidx``, its shadow ray, and
+    whether ``M G > 0``; with ``material``, ``M`` too (reconstruction cuts scale their
+    corners' ``G V I`` by it).
 
     ``M`` is the BSDF value including the receiver cosine (``bsdf.eval``), ``G`` the VPL's
     geometric term (:func:`lightcuts_mi.vpls.geometry`). One lane per (point, light) pair;
@@ -432,18 +434,18 @@ def light_terms(pts: ShadingPoints, pidx: "mi.UInt32", lights: PointLights, j: "
     """
     si = dr.gather(mi.SurfaceInteraction3f, pts.si, pidx, active)
     return light_terms_at(si, dr.gather(mi.BSDFPtr, pts.bsdf, pidx, active), lights, j,
-                          active)
+                          active, material)
 
 
 def light_terms_at(si: "mi.SurfaceInteraction3f", bsdf, lights: PointLights, j: "mi.UInt32",
-                   active=True):
+                   active=True, material: bool = False):
     """:func:`light_terms` of the lanes' own points (``si``, ``bsdf``: one per lane; the
     path loop's vertices)."""
-    return light_terms_lanes(si, bsdf, [lights], 0, j, active)
+    return light_terms_lanes(si, bsdf, [lights], 0, j, active, material)
 
 
 def light_terms_lanes(si: "mi.SurfaceInteraction3f", bsdf, lights: list, kind,
-                      j: "mi.UInt32", active=True) -> tuple:
+                      j: "mi.UInt32", active=True, material: bool = False) -> tuple:
     """:func:`light_terms_at` of lanes whose light ``j`` is of ``lights[kind]`` (``kind``
     per lane, or one int): each kind's geometric term and shadow ray on its lanes,
     selected, then one BSDF evaluation for all of them (the loop engine's step, however
@@ -461,4 +463,5 @@ def light_terms_lanes(si: "mi.SurfaceInteraction3f", bsdf, lights: list, kind,
     active &= G > 0
     M = mi.Color3f(bsdf.eval(mi.BSDFContext(), si, si.to_local(wi), active))
     mg = dr.select(active, M * G, 0.0)
-    return mg, ray, active & (dr.max(mg) > 0)
+    out = (mg, ray, active & (dr.max(mg) > 0))
+    return out + (dr.select(active, M, 0.0),) if material else out

@@ -217,8 +217,7 @@ class ImageCoherence(CoherenceStrategy):
         leaf = leaves.pixel_leaf[pix]
         corner = self.pixel_corner[pix]
         role = np.full(pts.count, _ROLE_FALLBACK)
-        usable = self._usable(leaves)[leaf]
-        role[primary & usable] = _ROLE_INTERIOR
+        role[primary & self._usable(pts, leaf)] = _ROLE_INTERIOR
         if not shared:
             role[primary & (corner >= 0)] = _ROLE_CORNER
         o = np.lexsort((pix, np.where(primary, leaf, leaf.max() + 1)))
@@ -273,8 +272,10 @@ class ImageCoherence(CoherenceStrategy):
     def _finish_corners(self, pts, pix2pt, leaves, ctx):
         pass
 
-    def _usable(self, leaves: Leaves) -> np.ndarray:
-        return leaves.ok
+    def _usable(self, pts: ShadingPoints, leaf: np.ndarray) -> np.ndarray:
+        """Per point of ``pts`` (first points of their pixels, in leaf block ``leaf``):
+        whether it is an interior point (the others are fallbacks: a full cut each)."""
+        return self.leaves.ok[leaf]
 
     def _prepare(self, leaves: Leaves) -> None:
         pass
@@ -339,11 +340,20 @@ def unique_rows(x: np.ndarray, counts: bool = False):
     return x[start], np.diff(np.append(start, x.size))
 
 
+def sorted_search(a: np.ndarray, q: np.ndarray, side: str = "left") -> np.ndarray:
+    """``np.searchsorted(a, q, side)`` with the queries sorted first: millions of
+    queries in order walk ``a`` in order, several times faster than in any order."""
+    o = np.argsort(q, kind="stable")
+    out = np.empty(q.shape, np.int64)
+    out[o] = np.searchsorted(a, q[o], side=side)
+    return out
+
+
 def block_member(a: np.ndarray, sorted_b: np.ndarray) -> np.ndarray:
     """``a in sorted_b`` element-wise (``sorted_b`` sorted)."""
     if sorted_b.size == 0:
         return np.zeros(a.shape, bool)
-    i = np.minimum(np.searchsorted(sorted_b, a), sorted_b.size - 1)
+    i = np.minimum(sorted_search(sorted_b, a), sorted_b.size - 1)
     return sorted_b[i] == a
 
 

@@ -4,7 +4,10 @@ image blocks of :mod:`lightcuts_mi.coherence.image_blocks`.
 A block is subdivided while its corners differ in material (BSDF pointer), have
 normals more than ``normal_deg`` apart (any pair), or one of them misses the scene (no
 first-hit shading point); a ``min_block`` block that still fails is a *fallback* block
-whose pixels get full lightcuts. The other pixels compute a *reconstruction cut*: a
+whose pixels get full lightcuts, as does a point of another block that lies on another
+material than its corners or has a normal more than ``normal_deg`` from one of theirs
+(with several samples per pixel a sample can fall on a thin object between the pixel
+centres). The other pixels compute a *reconstruction cut*: a
 top-down traversal of every light tree (the cut search with a
 :class:`ReconstructionPolicy`) that uses the four corner samples' cuts. For a node ``n`` and a corner ``c``, the corner's
 data about ``n`` comes from its (kept) cut: if ``n`` is at or above ``c``'s cut, the
@@ -80,10 +83,16 @@ import numpy as np
 
 from ..arrays import from_numpy, host3, mean_rgb, u32, vec3
 from ..cutsearch import CutSearch, SearchPolicy
-from ..shading import ShadingPoints
-from ..vpls import geometry
-from .image_blocks import ImageCoherenceOptions, ImageCoherence, Leaves, meet_cuts, upper_trees
+from ..shading import light_terms
+from .image_blocks import (ImageCoherenceOptions, ImageCoherence, Leaves, meet_cuts,
+                           sorted_search, upper_trees)
 from .spatial import expand_csr
+
+
+#: bits of a record's ``flags`` (one gather a corner where a traversal entry reads them):
+#: the corner sees none / all of its cut nodes under the node, the node is in the
+#: corner's cut, the corner's mean ``M`` toward the node's representative is > 0
+SEEN_NONE, SEEN_ALL, IN_CUT, M_POS = 1, 2, 4, 8
 
 
 @dataclass
@@ -92,16 +101,13 @@ class _Records:
 
     est: "mi.Color3f"    #: sum of the estimates M G V I of the corner's cut nodes under the node
     gv: "mi.Float"       #: cut records: G V of the node's representative at the corner
-    nvis: "mi.UInt32"
-    ncut: "mi.UInt32"
-    is_cut: "mi.Bool"
+    flags: "mi.UInt32"   #: SEEN_NONE | SEEN_ALL | IN_CUT | M_POS
     left: "mi.UInt32"
     right: "mi.UInt32"
     root: "mi.UInt32"    #: per corner: the record of the tree's root
     corner: "mi.UInt32" = None  #: the record's corner
     node: "mi.UInt32" = None    #: the record's node
     g_at: "mi.Color3f" = None   #: est / M_c(j_node): the corner's G V I of the node
-    m_pos: "mi.Bool" = None     #: mean M_c(j_node) > 0
     keys: np.ndarray = None     #: (host) ``corner * M + node`` of every record, sorted
     M: int = 0
 
@@ -119,12 +125,12 @@ def meet_states(host, rec: "_Records", cp: np.ndarray, nd: np.ndarray, corners: 
     r, b = np.zeros(corners.shape, np.int64), np.zeros(corners.shape, bool)
     for c in range(4):
         key = corners[:, c] * rec.M + node
-        i = np.minimum(np.searchsorted(rec.keys, key), rec.keys.size - 1)
-        found = rec.keys[i] == key
-        j = np.searchsorted(cut_key, corners[:, c] * span + pre[node], side="right") - 1
-        holder = corners[:, c] * rec.M + cut_node[np.maximum(j, 0)]
-        r[:, c] = np.where(found, i, np.searchsorted(rec.keys, holder))
-        b[:, c] = ~found
+        i = np.minimum(sorted_search(rec.keys, key), rec.keys.size - 1)
+        b[:, c] = rec.keys[i] != key
+        r[:, c] = i
+        e = np.flatnonzero(b[:, c])   # (below the corner's cut: its cut node holding it)
+        j = sorted_search(cut_key, corners[e, c] * span + pre[node[e]], side="right") - 1
+        r[e, c] = sorted_search(rec.keys, corners[e, c] * rec.M + cut_node[np.maximum(j, 0)])
     return r, b
 
 
@@ -135,42 +141,33 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     acc = np.zeros((R, 3))
     nv = np.zeros(R, np.int64)
     ncut = np.zeros(R, np.int64)
-    ci = np.searchsorted(keys, cp * M + nd)
-    np.add.at(acc, ci, gvi)
-    np.add.at(nv, ci, vis.astype(np.int64))
-    np.add.at(ncut, ci, 1)
+    ci = sorted_search(keys, cp * M + nd)   # (a corner's cut holds a node once)
+    acc[ci] = gvi
+    nv[ci] = vis
+    ncut[ci] = 1
     gvr = np.zeros(R)
     gvr[ci] = gv
-    depth = host.depth.astype(np.int64)[n]
-    parent = host.parent.astype(np.int64)
-    for d in range(int(depth.max()) if R else 0, 0, -1):
-        idx = np.flatnonzero(depth == d)
-        pi = np.searchsorted(keys, c[idx] * M + parent[n[idx]])
-        np.add.at(acc, pi, acc[idx])
-        np.add.at(nv, pi, nv[idx])
-        np.add.at(ncut, pi, ncut[idx])
+    # an upper tree's inner node has both children in it (its corner's cut covers the
+    # node): their sums, bottom-up, one depth at a time
     own = np.arange(R)
-    inner = ~is_cut
+    inner = np.flatnonzero(~is_cut)
     left, right = own.copy(), own.copy()
     hl, hr = host.left.astype(np.int64), host.right.astype(np.int64)
-    left[inner] = np.searchsorted(keys, c[inner] * M + hl[n[inner]])
-    right[inner] = np.searchsorted(keys, c[inner] * M + hr[n[inner]])
+    left[inner] = sorted_search(keys, c[inner] * M + hl[n[inner]])
+    right[inner] = sorted_search(keys, c[inner] * M + hr[n[inner]])
+    depth = host.depth.astype(np.int64)[n[inner]]
+    o = np.argsort(-depth, kind="stable")
+    inner, depth = inner[o], depth[o]
+    bounds = np.flatnonzero(np.diff(depth)) + 1
+    for lv in np.split(inner, bounds):
+        for a in (acc, nv, ncut):
+            a[lv] = a[left[lv]] + a[right[lv]]
     root = np.searchsorted(keys, np.arange(n_corners) * M + host.root)
     root = np.minimum(root, max(R - 1, 0))
-    return _Records(vec3(mi.Color3f, acc), from_numpy(mi.Float, gvr),
-                    u32(nv), u32(ncut),
-                    from_numpy(mi.Bool, is_cut), u32(left), u32(right), u32(root), u32(c), u32(n),
-                    keys=keys, M=M)
-
-
-def _material_term(pts: ShadingPoints, pidx, lights, j, active=True):
-    """The pixel's own ``M`` (BSDF x cosine) toward light ``j``, and whether ``M G > 0``."""
-    si = dr.gather(mi.SurfaceInteraction3f, pts.si, pidx, active)
-    wi, _, G = geometry(lights, j, si.p, active)
-    act = mi.Bool(active) & (G > 0)
-    M = mi.Color3f(si.bsdf().eval(mi.BSDFContext(), si, si.to_local(wi), act))
-    M = dr.select(act, M, 0.0)
-    return M, act & (dr.max(M * G) > 0)
+    flags = np.where(nv == 0, SEEN_NONE, 0) | np.where(nv == ncut, SEEN_ALL, 0) | \
+        np.where(is_cut, IN_CUT, 0)
+    return _Records(vec3(mi.Color3f, acc), from_numpy(mi.Float, gvr), u32(flags),
+                    u32(left), u32(right), u32(root), u32(c), u32(n), keys=keys, M=M)
 
 
 class ReconstructionCoherence(ImageCoherence):
@@ -182,8 +179,9 @@ class ReconstructionCoherence(ImageCoherence):
     #: above every corner's cut (an ablation); True: at their block's meet cut
     #: (:func:`meet_cuts`), as Walter et al. 2005's traversal reaches it
     start_at_meet = True
-    CORNER_STATE = ImageCoherence.CORNER_STATE + ("_records", "_block_cid", "_meet", "_pts0",
-                                                  "_pix2pt", "_corner_pts")
+    CORNER_STATE = ImageCoherence.CORNER_STATE + (
+        "_records", "_block_cid", "_meet", "_pts0", "_pix2pt", "_corner_pts", "_corner_mat",
+        "_corner_n")
 
     def __init__(self, search: CutSearch, scene, opts: ImageCoherenceOptions, width: int,
                  height: int, batch_points: int, centres=None, cache=None):
@@ -209,6 +207,16 @@ class ReconstructionCoherence(ImageCoherence):
     def _finish_corners(self, pts, pix2pt, leaves, ctx):
         self._pts0, self._pix2pt = pts, pix2pt
         self._compute_corners(pts, pix2pt, leaves.corners[leaves.ok].ravel())
+        q = np.maximum(pix2pt[leaves.corners], 0)
+        self._corner_mat, self._corner_n = ctx["mat"][q], ctx["n"][q]
+
+    def _usable(self, pts, leaf):
+        # a point of its corners' material, its normal within normal_deg of theirs (a
+        # point between the samples of a block can lie on another surface: a full cut)
+        mat = np.asarray(dr.reinterpret_array(mi.UInt32, pts.si.bsdf()), np.int64)
+        cos = np.einsum("pik,pk->pi", self._corner_n[leaf], host3(pts.si.sh_frame.n))
+        return self.leaves.ok[leaf] & (self._corner_mat[leaf, 0] == mat) & \
+            np.all(cos >= np.cos(np.radians(self.opts.normal_deg)) - 1e-6, axis=1)
 
     def _prepare(self, leaves: Leaves) -> None:
         self._records = {}
@@ -220,13 +228,12 @@ class ReconstructionCoherence(ImageCoherence):
             # record (not once per traversal entry and corner)
             if self._corner_pts is not None and dr.width(rec.node):
                 j = dr.gather(mi.UInt32, tree.rep, rec.node)
-                Mc, _ = _material_term(self._corner_pts, rec.corner, tree.lights, j)
+                Mc = light_terms(self._corner_pts, rec.corner, tree.lights, j, True, True)[3]
                 rec.g_at = dr.select(Mc > 0, rec.est / Mc, 0.0)
-                rec.m_pos = mean_rgb(Mc) > 0
+                rec.flags |= dr.select(mean_rgb(Mc) > 0, M_POS, 0)
             else:
                 rec.g_at = dr.zeros(mi.Color3f, dr.width(rec.node))
-                rec.m_pos = dr.zeros(mi.Bool, dr.width(rec.node))
-            dr.eval(rec.g_at, rec.m_pos)
+            dr.eval(rec.g_at, rec.flags)
             self._records[kind] = rec
         self._block_cid = self.pixel_corner[leaves.corners]
         self._meet = {}
@@ -243,7 +250,7 @@ class ReconstructionCoherence(ImageCoherence):
             r, b = meet_states(tree.host, self._records[kind], cp, nd, corners[blk], node)
             off = np.concatenate([[0], np.cumsum(np.bincount(ok[blk], minlength=n_leaves))])
             self._meet[kind] = (off, u32(node), *(u32(r[:, c]) for c in range(4)),
-                                *(u32(b[:, c]) for c in range(4)))
+                                u32((b * (1 << np.arange(4))).sum(axis=1)))
             self.stats["meet_entries"] = self.stats.get("meet_entries", 0) + int(node.size)
 
     def _shade_interior(self, pts, leaf, pix):
@@ -256,21 +263,21 @@ class ReconstructionCoherence(ImageCoherence):
         u = (x - lv.x0[leaf]) / np.maximum(lv.x1[leaf] - lv.x0[leaf], 1)
         v = (y - lv.y0[leaf]) / np.maximum(lv.y1[leaf] - lv.y0[leaf], 1)
         w = np.stack([(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v], 1)
+        cids = self._block_cid[leaf]
         start, states = None, None
         if self._meet:   # each pixel starts at its block's meet cut, with its traversal state
             start, states = {}, {}
             for kind, (off, nodes, *rb) in self._meet.items():
                 rank, node, _, *more = expand_csr(off, nodes, leaf, *rb)
                 start[kind] = (rank, node)
-                states[kind] = {**{f"r{c}": more[c] for c in range(4)},
-                                **{f"b{c}": more[4 + c] != 0 for c in range(4)}}
+                states[kind] = {**{f"r{c}": more[c] for c in range(4)}, "below": more[4]}
             roots = self.search.start_entries(pts.count)   # (a kind no corner cut holds)
             start.update({k: v for k, v in roots.items() if k not in start})
         expect = None
         if self._meet:   # (their running totals start at 0: the corners' totals, bilinear)
-            tc = self._corner_radiance().mean(axis=1)[self._block_cid[leaf]]
+            tc = self._corner_radiance().mean(axis=1)[cids]
             expect = from_numpy(mi.Float, (w * tc).sum(axis=1).astype(np.float32))
-        policy = ReconstructionPolicy(self.search, self._records, w, self._block_cid[leaf],
+        policy = ReconstructionPolicy(self.search, self._records, w, cids,
                                       self.allow_drop, self.allow_interpolation, states,
                                       expect)
         res = self.run(pts, start=start, policy=policy)
@@ -284,7 +291,7 @@ class ReconstructionCoherence(ImageCoherence):
 class ReconstructionPolicy(SearchPolicy):
     """The interior pixels' reconstruction cuts as a policy of the cut search: entries
     carry their record per corner (``r0..r3``) and whether they are below that corner's
-    cut (``b0..b3``); :meth:`settle` drops or interpolates (steps 2-3 of the module
+    cut (bit ``c`` of ``below``); :meth:`settle` drops or interpolates (steps 2-3 of the module
     docstring), the search evaluates and refines the rest as lightcut nodes."""
 
     stateful = settles = True
@@ -315,19 +322,20 @@ class ReconstructionPolicy(SearchPolicy):
         rec = self.records[kind]
         out = {f"r{c}": dr.gather(mi.UInt32, rec.root, dr.gather(mi.UInt32, self.cids[c], point))
                for c in range(4)}
-        out.update({f"b{c}": dr.zeros(mi.Bool, dr.width(point)) for c in range(4)})
+        out["below"] = dr.zeros(mi.UInt32, dr.width(point))
         return out
 
     def child_state(self, kind, state, node, left):
         rec = self.records[kind]
-        out = {}
+        out = {"below": state["below"]}
         for c in range(4):
-            r, b = state[f"r{c}"], state[f"b{c}"]
-            cut = dr.gather(mi.Bool, rec.is_cut, r)
+            r = state[f"r{c}"]
+            b = ((state["below"] >> c) & 1) != 0
+            cut = (dr.gather(mi.UInt32, rec.flags, r) & IN_CUT) != 0
             down = dr.select(left, dr.gather(mi.UInt32, rec.left, r),
                              dr.gather(mi.UInt32, rec.right, r))
             out[f"r{c}"] = dr.select(b | cut, r, down)
-            out[f"b{c}"] = b | cut
+            out["below"] |= dr.select(cut, mi.UInt32(1 << c), 0)
         return out
 
     def settle(self, kind, pts, pdata, point, node, state, total, start=False):
@@ -338,32 +346,36 @@ class ReconstructionPolicy(SearchPolicy):
         return final, est
 
     def settle_lanes(self, kind, pts, pdata, point, node, state, total, start=False,
-                     err=None):
+                     err=None, terms=None):
         """:meth:`settle` of entries whose point's running total (mean RGB) is ``total``
-        (one per entry: a loop's lanes too); ``err``: their bounds if known. Returns
-        (settled, estimate, the masks :attr:`counts` counts)."""
+        (one per entry: a loop's lanes too); ``err``: their bounds if known; ``terms``:
+        their :func:`~lightcuts_mi.shading.light_terms` with ``material`` if known.
+        Returns (settled, estimate, the masks :attr:`counts` counts)."""
         s, rec, eps = self.search, self.records[kind], self.eps
         tree = s.trees[kind]
         I = dr.gather(mi.Color3f, tree.intensity, node)
         j = dr.gather(mi.UInt32, tree.rep, node)
-        below_all = state["b0"] & state["b1"] & state["b2"] & state["b3"]
+        below_all = state["below"] == 15
         cand = ~below_all
-        M, act = _material_term(pts, point, tree.lights, j, cand)
+        if terms is None:
+            terms = light_terms(pts, point, tree.lights, j, cand, True)
+        act, M = cand & terms[2], terms[3]
         occ_all, vis_all, at_below = mi.Bool(True), mi.Bool(True), mi.Bool(True)
         lo, hi = mi.Float(dr.inf), mi.Float(-dr.inf)
         interp = dr.zeros(mi.Color3f, dr.width(point))
         for c in range(4):
-            r, b = state[f"r{c}"], state[f"b{c}"]
-            nv = dr.gather(mi.UInt32, rec.nvis, r)
-            at_below &= b | dr.gather(mi.Bool, rec.is_cut, r)
-            occ_all &= nv == 0
-            vis_all &= nv == dr.gather(mi.UInt32, rec.ncut, r)
+            r = state[f"r{c}"]
+            b = ((state["below"] >> c) & 1) != 0
+            f = dr.gather(mi.UInt32, rec.flags, r)
+            at_below &= b | ((f & IN_CUT) != 0)
+            occ_all &= (f & SEEN_NONE) != 0
+            vis_all &= (f & SEEN_ALL) != 0
             # the corner's illumination G V I of the cluster: at/above its cut, its cut's
             # estimate of the cluster divided by its own M toward j_n; below its cut node
             # m, m's G V times I_n
             g = dr.select(b, dr.gather(mi.Float, rec.gv, r) * I,
                           dr.gather(mi.Color3f, rec.g_at, r, cand & ~b))
-            vis_all &= b | dr.gather(mi.Bool, rec.m_pos, r, cand & ~b)
+            vis_all &= b | ((f & M_POS) != 0)
             mv = mean_rgb(M * g)
             lo, hi = dr.minimum(lo, mv), dr.maximum(hi, mv)
             interp += dr.gather(mi.Float, self.wts[c], point) * g

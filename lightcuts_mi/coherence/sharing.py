@@ -48,8 +48,8 @@ class CutSharingCoherence(ImageCoherence):
         eps = self.search.error_threshold
         return valid & (Lc.max(1) - Lc.min(1) <= eps * Lc.mean(1))
 
-    def _usable(self, leaves):
-        return np.ones(leaves.ok.size, bool)
+    def _usable(self, pts, leaf):
+        return np.ones(leaf.size, bool)
 
     def _build_blocks(self, ctx) -> Leaves:
         lv = super()._build_blocks(ctx)

@@ -198,11 +198,15 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
             node = dr.gather(mi.UInt32, sn, first + i, m)
             err = dr.select(m, cs.bound(tree, pdata, point, node), 0.0)
             fin = mi.Bool(False)
-            if st0 is not None:   # offered to the policy first
+            terms = None
+            if st0 is not None:   # offered to the policy first (its material term is the
+                # entry's light term's: one BSDF evaluation)
                 state = {f: dr.gather(type(v), v, first + i, m) for f, v in st0.items()}
+                terms = light_terms(pts, point, tree.lights,
+                                    dr.gather(mi.UInt32, tree.rep, node, m), m, True)
                 fin, est_s, masks = policy.settle_lanes(
                     kind, pts, pdata, point, node, state, mi.Float(mean_rgb(total)),
-                    True, err)
+                    True, err, terms)
                 fin &= m
                 pcount = tuple(c + mi.UInt32(m & masks[f]) for c, f in zip(pcount, names))
             step = mi.UInt32(1)
@@ -216,8 +220,10 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
                 merged += mi.UInt32(join)
             # the entry as CutSearch.evaluate makes it: the representative's M G V and
             # its shadow ray, the node's bound
-            mg, ray, act = light_terms(pts, point, tree.lights,
-                                       dr.gather(mi.UInt32, tree.rep, node, m), m & ~fin)
+            if terms is None:
+                terms = light_terms(pts, point, tree.lights,
+                                    dr.gather(mi.UInt32, tree.rep, node, m), m)
+            mg, ray, act = terms[0], terms[1], terms[2] & ~fin
             if cs.visibility:
                 rays += mi.UInt32(act)
                 act &= ~occluded(cs.scene, ray, act)
