@@ -35,8 +35,9 @@ each entry:
    of ``n`` divided by its own ``M`` toward the representative, or the coarser
    ``G V I_n`` above) are > 0 and spread by at most ``error_threshold`` times the
    pixel's running total (mean RGB), and the pixel's own bound of ``n`` is within
-   ``error_threshold`` of that total -> interpolated: ``M_p`` times the bilinear
-   interpolation (the pixel's position in the block) of the ``g_c``, no shadow ray.
+   ``error_threshold`` of that total and at least ``M_p`` times the bilinear
+   interpolation (the pixel's position in the block) of the ``g_c`` -> interpolated: that
+   product, no shadow ray.
 4. otherwise a normal lightcut node: the traversal *is* ``CutSearch.search`` with a
    :class:`ReconstructionPolicy` that settles the entries of 2. and 3. (they are final cut
    nodes); the rest are evaluated (shadow ray unless the child shares its parent's
@@ -57,11 +58,15 @@ simplifications the paper leaves open or that an engine needs, and why:
   sum by ``M_p / M_c`` of one direction and erred by up to 5% (mean) on the courtyard;
 * the pixel's own bound must be small (as for a lightcut node): without it a thin
   shadow between lit corners (a pillar's) was interpolated as lit, errors up to 30x on
-  single pixels. With it an interpolated or dropped node errs at most as much as a
-  lightcut node would (its bound assumes V = 1), relative to the pixel's running total
-  or its corners' interpolated one: the latter errs where the pixel is darker than its
+  single pixels. With it, and the interpolated estimate capped at it (the corners' ``G``
+  can exceed the pixel's, near a light), an interpolated or dropped node errs at most as
+  much as a lightcut node would (its bound assumes V = 1), relative to the pixel's
+  running total or its corners' interpolated one: the latter errs where the pixel is
+  darker than its
   corners (a shadow none of them sees), and neither is re-checked where a later split
-  lowers the total;
+  lowers the total. Points of a fallback block are not reconstructed from its corners
+  of their own material: at 48x48 on the Cornell box that interpolated points in the
+  gap beside the light as lit (346x their value);
 * the agreement test is relative to the pixel's running total (a lightcut-style node
   criterion); relative to the node itself interpolation almost never passes on nearby area lights (G varies by more than 2% across a block);
 * "occluded" at a corner is the cut's visibility flag (a representative behind the
@@ -386,12 +391,15 @@ class ReconstructionPolicy(SearchPolicy):
         agree = hi - lo <= eps * tot_p
         do_int = cand & at_below & ~occ_all & vis_all & (lo > 0) & agree & \
             self.allow_interpolation
-        # the pixel's own bound (V_up = 1) within the threshold of its running total: an
-        # interpolated (or dropped) node then errs at most as a lightcut node
+        # the pixel's own bound (V_up = 1) within the threshold of its running total, and
+        # the interpolated estimate within that bound (the corners' G can exceed the
+        # pixel's: near a light): an interpolated (or dropped) node then errs at most as
+        # a lightcut node
         if err is None:
             err = s.bound(tree, pdata, point, node)
         ok = err <= eps * tot_p
-        do_int &= ok
+        est = M * interp
+        do_int &= ok & (mean_rgb(est) <= err)
         drop &= ok
         # rays saved: settled nodes whose representative has M G > 0 and is not the
         # parent's (whose visibility a child reuses); every start entry's costs a ray
@@ -402,4 +410,4 @@ class ReconstructionPolicy(SearchPolicy):
         masks = {"shadow_rays_saved": (drop | do_int) & act & fresh,
                  "interpolated_nodes": do_int, "dropped_nodes": drop,
                  "below_nodes": below_all}
-        return drop | do_int, dr.select(do_int, M * interp, 0.0), masks
+        return drop | do_int, dr.select(do_int, est, 0.0), masks
