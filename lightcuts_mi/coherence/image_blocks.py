@@ -8,7 +8,8 @@ several passes (Walter et al. 2005's several eye rays per pixel) takes its corne
 the camera rays through the pixel centres instead, a function of the scene alone: their
 cuts are searched once and shared by every pass whose lights are the same (no
 ``fresh_vpls``; otherwise once per pass), and every sample of every pass is reconstructed
-(or shared) from them, so a pass's image is the same whatever passes are rendered with it.
+(or shared) from them or is a fallback, so a pass's image is the same whatever passes are
+rendered with it.
 The image is divided
 into blocks of ``block_size`` pixels (aligned on multiples of the size), subdivided as a
 quadtree down to ``min_block``. A block at ``(x0, y0)`` of size ``s`` owns the pixels
@@ -273,8 +274,8 @@ class ImageCoherence(CoherenceStrategy):
         pass
 
     def _usable(self, pts: ShadingPoints, leaf: np.ndarray) -> np.ndarray:
-        """Per point of ``pts`` (first points of their pixels, in leaf block ``leaf``):
-        whether it is an interior point (the others are fallbacks: a full cut each)."""
+        """Per point of ``pts`` (in leaf block ``leaf``): whether it is an interior point
+        if it is its pixel's first (the others are fallbacks: a full cut each)."""
         return self.leaves.ok[leaf]
 
     def _prepare(self, leaves: Leaves) -> None:

@@ -6,14 +6,14 @@ normals more than ``normal_deg`` apart (any pair), or one of them misses the sce
 first-hit shading point); a ``min_block`` block that still fails is a *fallback* block
 whose pixels get full lightcuts, as does a point of another block that lies on another
 material than its corners or has a normal more than ``normal_deg`` from one of theirs
-(with several samples per pixel a sample can fall on a thin object between the pixel
-centres). The other pixels compute a *reconstruction cut*: a
+(a thin object between the corners: a pixel's sample, or with several samples per pixel
+one between the pixel centres). The other pixels compute a *reconstruction cut*: a
 top-down traversal of every light tree (the cut search with a
 :class:`ReconstructionPolicy`) that uses the four corner samples' cuts. For a node ``n`` and a corner ``c``, the corner's
 data about ``n`` comes from its (kept) cut: if ``n`` is at or above ``c``'s cut, the
 cut nodes ``m`` under ``n``: the sum of their ``G_c(j_m) V_c(j_m) I_m`` (``j_m`` the
 representative, ``G`` the clamped geometric term, ``V`` the cut's visibility flag), and
-how many of them are visible; if ``n`` is strictly below ``c``'s cut node ``m``, the
+whether it sees none or all of them; if ``n`` is strictly below ``c``'s cut node ``m``, the
 corner's own cluster approximation: ``G_c(j_m) V_c(j_m) I_n``, visible iff ``m`` is.
 These per-corner records (each corner's cut and its ancestors, with the sums built
 bottom-up) are built on the host once per frame; a traversal entry carries its record
@@ -58,15 +58,15 @@ simplifications the paper leaves open or that an engine needs, and why:
   sum by ``M_p / M_c`` of one direction and erred by up to 5% (mean) on the courtyard;
 * the pixel's own bound must be small (as for a lightcut node): without it a thin
   shadow between lit corners (a pillar's) was interpolated as lit, errors up to 30x on
-  single pixels. With it, and the interpolated estimate capped at it (the corners' ``G``
-  can exceed the pixel's, near a light), an interpolated or dropped node errs at most as
-  much as a lightcut node would (its bound assumes V = 1), relative to the pixel's
-  running total or its corners' interpolated one: the latter errs where the pixel is
-  darker than its
-  corners (a shadow none of them sees), and neither is re-checked where a later split
-  lowers the total. Points of a fallback block are not reconstructed from its corners
-  of their own material: at 48x48 on the Cornell box that interpolated points in the
-  gap beside the light as lit (346x their value);
+  single pixels. With it, and no interpolated estimate above it (the corners' ``G``
+  can exceed the pixel's, near a light; a leaf's bound is its unshadowed ``M G I``), an
+  interpolated or dropped node errs at most as much as a lightcut node would (its
+  bound assumes V = 1), relative to the pixel's running total or its corners'
+  interpolated one: the latter errs where the pixel is darker than its corners (a
+  shadow none of them sees), and neither is re-checked where a later split lowers the
+  total. Points of a fallback block are not reconstructed from its corners of their
+  own material: at 48x48 on the Cornell box that interpolated points in the gap beside
+  the light as lit (346x their value);
 * the agreement test is relative to the pixel's running total (a lightcut-style node
   criterion); relative to the node itself interpolation almost never passes on nearby area lights (G varies by more than 2% across a block);
 * "occluded" at a corner is the cut's visibility flag (a representative behind the
@@ -158,8 +158,11 @@ def _build_records(host, cp, nd, gvi, vis, gv, n_corners: int) -> _Records:
     inner = np.flatnonzero(~is_cut)
     left, right = own.copy(), own.copy()
     hl, hr = host.left.astype(np.int64), host.right.astype(np.int64)
-    left[inner] = sorted_search(keys, c[inner] * M + hl[n[inner]])
-    right[inner] = sorted_search(keys, c[inner] * M + hr[n[inner]])
+    for side, child in ((left, hl), (right, hr)):
+        want = c[inner] * M + child[n[inner]]
+        side[inner] = np.minimum(sorted_search(keys, want), max(R - 1, 0))
+        if not np.array_equal(keys[side[inner]], want):
+            raise ValueError("reconstruction: a corner's cut does not cover its tree")
     depth = host.depth.astype(np.int64)[n[inner]]
     o = np.argsort(-depth, kind="stable")
     inner, depth = inner[o], depth[o]
@@ -235,7 +238,7 @@ class ReconstructionCoherence(ImageCoherence):
                 j = dr.gather(mi.UInt32, tree.rep, rec.node)
                 Mc = light_terms(self._corner_pts, rec.corner, tree.lights, j, True, True)[3]
                 rec.g_at = dr.select(Mc > 0, rec.est / Mc, 0.0)
-                rec.flags |= dr.select(mean_rgb(Mc) > 0, M_POS, 0)
+                rec.flags = rec.flags | dr.select(mean_rgb(Mc) > 0, mi.UInt32(M_POS), 0)
             else:
                 rec.g_at = dr.zeros(mi.Color3f, dr.width(rec.node))
             dr.eval(rec.g_at, rec.flags)
@@ -332,7 +335,7 @@ class ReconstructionPolicy(SearchPolicy):
 
     def child_state(self, kind, state, node, left):
         rec = self.records[kind]
-        out = {"below": state["below"]}
+        out, below = {}, state["below"]
         for c in range(4):
             r = state[f"r{c}"]
             b = ((state["below"] >> c) & 1) != 0
@@ -340,7 +343,8 @@ class ReconstructionPolicy(SearchPolicy):
             down = dr.select(left, dr.gather(mi.UInt32, rec.left, r),
                              dr.gather(mi.UInt32, rec.right, r))
             out[f"r{c}"] = dr.select(b | cut, r, down)
-            out["below"] |= dr.select(cut, mi.UInt32(1 << c), 0)
+            below = below | dr.select(cut, mi.UInt32(1 << c), 0)
+        out["below"] = below
         return out
 
     def settle(self, kind, pts, pdata, point, node, state, total, start=False):
@@ -397,6 +401,9 @@ class ReconstructionPolicy(SearchPolicy):
         # a lightcut node
         if err is None:
             err = s.bound(tree, pdata, point, node)
+        # (a leaf's bound is 0, its estimate being exact with its ray: without the ray its
+        # error is up to its unshadowed M G I)
+        err = dr.select(node < tree.n_lights, mean_rgb(terms[0] * I), err)
         ok = err <= eps * tot_p
         est = M * interp
         do_int &= ok & (mean_rgb(est) <= err)

@@ -55,9 +55,11 @@ class SearchPolicy:
         raise NotImplementedError
 
     def settle_lanes(self, kind: str, pts: ShadingPoints, pdata: dict, point, node,
-                     state: dict, total, start: bool = False, err=None) -> tuple:
+                     state: dict, total, start: bool = False, err=None, terms=None) -> tuple:
         """:meth:`settle` on a loop's lanes (``loop_start``): ``total`` per lane, ``err``
-        the entries' bounds; returns (settled, estimate, masks of what it counts)."""
+        the entries' bounds, ``terms`` their :func:`~lightcuts_mi.shading.light_terms`
+        with ``material`` (the loop's, shared with the entry's estimate); returns
+        (settled, estimate, masks of what it counts)."""
         raise NotImplementedError
 
     def g_upper(self, kind: str, point, x, bmin, bmax, g_up) -> "mi.Float":
