@@ -472,8 +472,10 @@ def _local_cluster(workers: int, timeout: float):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     path = os.pathsep.join([root] + [p for p in os.environ.get("PYTHONPATH", "").split(
         os.pathsep) if p and p != root])
+    # (the farm reports a task's failure itself; Dask's own error lines, e.g. a worker's
+    # heartbeat racing the scheduler's shutdown, would break its one-line errors)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR,
+                           dashboard_address=":0", silence_logs=logging.CRITICAL,
                            env={"PYTHONPATH": path}, timeout=timeout)
     return cluster, Client(cluster, timeout=timeout)
 
