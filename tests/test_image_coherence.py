@@ -289,3 +289,15 @@ def test_several_passes_share_the_pixel_centres_corners(mode):
     for f in ("image", "weights", "alpha"):
         total = np.array(getattr(parts[0], f)) + np.array(getattr(parts[1], f))
         np.testing.assert_allclose(total, np.array(getattr(whole, f)), rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_sorted_search_is_searchsorted(side):
+    """The host records' lookups: queries sorted first, answers in the queries' order, as
+    ``np.searchsorted`` gives them (duplicates, queries outside the range, none)."""
+    from lightcuts_mi.coherence.image_blocks import sorted_search
+    rng = np.random.default_rng(7)
+    a = np.sort(rng.integers(0, 1000, 5000))
+    q = rng.integers(-10, 1010, 20000)
+    assert np.array_equal(sorted_search(a, q, side), np.searchsorted(a, q, side))
+    assert sorted_search(a, q[:0], side).size == 0

@@ -197,10 +197,20 @@ class ReconstructionCoherence(ImageCoherence):
         self.stats.update({"interpolated_nodes": 0, "dropped_nodes": 0, "evaluated_nodes": 0,
                            "below_nodes": 0, "shadow_rays_saved": 0, "limited_points": 0})
 
+    @staticmethod
+    def _surface(pts) -> tuple:
+        """The points' material (BSDF pointer) and shading normal (host arrays): what the
+        block test and :meth:`_usable` compare."""
+        return (np.asarray(dr.reinterpret_array(mi.UInt32, pts.si.bsdf()), np.int64),
+                host3(pts.si.sh_frame.n))
+
+    def _normals_close(self, cos: np.ndarray) -> np.ndarray:
+        """Whether normals with these cosines are within ``normal_deg``."""
+        return cos >= np.cos(np.radians(self.opts.normal_deg)) - 1e-6
+
     def _context(self, pts, pix2pt):
-        return {"pts": pts, "pix2pt": pix2pt, "mat": np.asarray(
-            dr.reinterpret_array(mi.UInt32, pts.si.bsdf()), np.int64),
-            "n": host3(pts.si.sh_frame.n)}
+        mat, n = self._surface(pts)
+        return {"pts": pts, "pix2pt": pix2pt, "mat": mat, "n": n}
 
     def _block_test(self, level, corners, ctx):
         pt = ctx["pix2pt"][corners]                      # (B, 4)
@@ -210,7 +220,7 @@ class ReconstructionCoherence(ImageCoherence):
         same = np.all(mat == mat[:, :1], axis=1)
         n = ctx["n"][q]                                  # (B, 4, 3)
         cos = np.einsum("bik,bjk->bij", n, n).min(axis=(1, 2))
-        return valid & same & (cos >= np.cos(np.radians(self.opts.normal_deg)) - 1e-6)
+        return valid & same & self._normals_close(cos)
 
     def _finish_corners(self, pts, pix2pt, leaves, ctx):
         self._pts0, self._pix2pt = pts, pix2pt
@@ -221,10 +231,10 @@ class ReconstructionCoherence(ImageCoherence):
     def _usable(self, pts, leaf):
         # a point of its corners' material, its normal within normal_deg of theirs (a
         # point between the samples of a block can lie on another surface: a full cut)
-        mat = np.asarray(dr.reinterpret_array(mi.UInt32, pts.si.bsdf()), np.int64)
-        cos = np.einsum("pik,pk->pi", self._corner_n[leaf], host3(pts.si.sh_frame.n))
+        mat, n = self._surface(pts)
+        cos = np.einsum("pik,pk->pi", self._corner_n[leaf], n)
         return self.leaves.ok[leaf] & (self._corner_mat[leaf, 0] == mat) & \
-            np.all(cos >= np.cos(np.radians(self.opts.normal_deg)) - 1e-6, axis=1)
+            np.all(self._normals_close(cos), axis=1)
 
     def _prepare(self, leaves: Leaves) -> None:
         self._records = {}
