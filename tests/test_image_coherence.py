@@ -301,3 +301,74 @@ def test_sorted_search_is_searchsorted(side):
     q = rng.integers(-10, 1010, 20000)
     assert np.array_equal(sorted_search(a, q, side), np.searchsorted(a, q, side))
     assert sorted_search(a, q[:0], side).size == 0
+
+
+def test_a_point_off_its_corners_surface_gets_a_full_cut():
+    """``_usable``: a point is reconstructed only from corners of its own material whose
+    normals are within ``normal_deg`` of its own (with several samples per pixel a sample
+    between the pixel centres can lie on a thin object: it gets a full cut)."""
+    st, _, _, cam = _strategy(ReconstructionCoherence)
+    lv, pts = st.leaves, cam.points[0]
+    pix = np.asarray(pts.pixel)
+    leaf = lv.pixel_leaf[pix]
+    mat, n = st._surface(pts)
+    own = st._usable(pts, leaf)
+    assert np.all(lv.ok[leaf[own]]) and own.any()
+    # a block's corner samples are usable in their own accepted block
+    pix2pt = np.full(lv.pixel_leaf.size, -1)
+    pix2pt[pix] = np.arange(pix.size)
+    ok = np.flatnonzero(lv.ok)
+    c = pix2pt[lv.corners[ok]]
+    assert np.all(st._usable(pts.take(mi.UInt32(c.ravel())), np.repeat(ok, 4)))
+    # the same points in an accepted block of another material: never usable
+    other = np.array([ok[np.flatnonzero(st._corner_mat[ok, 0] != m)[0]] for m in mat])
+    assert not st._usable(pts, other).any()
+    # and with their normals turned away by more than normal_deg (here 30): never usable
+    flipped = pts.take(mi.UInt32(np.arange(pix.size)))
+    t = mi.Frame3f(pts.si.sh_frame.n).s
+    tilt = np.radians(st.opts.normal_deg + 5)
+    flipped.si.sh_frame = mi.Frame3f(dr.normalize(float(np.cos(tilt)) * pts.si.sh_frame.n
+                                                  + float(np.sin(tilt)) * t))
+    assert not st._usable(flipped, leaf).any()
+
+
+def test_settled_nodes_err_at_most_as_lightcut_nodes(monkeypatch):
+    """Every interpolated or dropped node errs at most as a lightcut node would: the
+    pixel's own bound of it (``M_up G_up I``; a leaf's: its unshadowed ``M G I``) is within
+    the threshold of the running total, and an interpolated estimate is at most that bound
+    (the corners' ``G`` can exceed the pixel's: beside the Cornell box's light)."""
+    from lightcuts_mi.arrays import mean_rgb
+    from lightcuts_mi.coherence.reconstruction import ReconstructionPolicy
+    from lightcuts_mi.shading import light_terms
+
+    seen = []
+    orig = ReconstructionPolicy.settle_lanes
+
+    def spy(self, kind, pts, pdata, point, node, state, total, *a, **kw):
+        final, est, masks = orig(self, kind, pts, pdata, point, node, state, total, *a, **kw)
+        tree = self.search.trees[kind]
+        I = dr.gather(mi.Color3f, tree.intensity, node)
+        j = dr.gather(mi.UInt32, tree.rep, node)
+        mgi = mean_rgb(light_terms(pts, point, tree.lights, j)[0] * I)
+        bound = dr.select(node < tree.n_lights, mgi, self.search.bound(tree, pdata, point, node))
+        tot = total if self.expect is None else dr.maximum(
+            total, dr.gather(mi.Float, self.expect, point))
+        seen.append({k: np.array(v) for k, v in (
+            ("interp", masks["interpolated_nodes"]), ("drop", masks["dropped_nodes"]),
+            ("est", mean_rgb(est)), ("bound", bound), ("tot", tot),
+            ("leaf", node < tree.n_lights))})
+        return final, est, masks
+
+    monkeypatch.setattr(ReconstructionPolicy, "settle_lanes", spy)
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(48, 48))
+    _render(scene, "reconstruction", cut_engine="wavefront")
+    s = {k: np.concatenate([d[k] for d in seen]) for k in seen[0]}
+    settled = s["interp"] | s["drop"]
+    assert s["interp"].sum() > 100 and s["drop"].sum() > 100
+    # leaves too: a leaf's bound is 0 (exact with its ray), so without the ray its own
+    # is its unshadowed M G I; a test against 0 would never interpolate one
+    assert (s["interp"] & s["leaf"]).sum() > 10 and (s["drop"] & s["leaf"]).any()
+    tol = 1e-5 * s["tot"] + 1e-9
+    assert np.all(s["bound"][settled] <= 0.02 * s["tot"][settled] + tol[settled])
+    i = s["interp"]
+    assert np.all(s["est"][i] <= s["bound"][i] * (1 + 1e-5) + 1e-9)
