@@ -80,9 +80,12 @@ def test_spatial_matches_brute_force_like_none_with_fewer_nodes(name):
 
 
 def test_adjustments_lower_over_cut_events():
-    """Each adjustment coarsens the common cut: fewer over-cut events than without it."""
+    """Each adjustment coarsens the common cut: fewer over-cut events than without it
+    (counted on the members' coarsened start cuts; without the members' coarsening the
+    visibility adjustment gave 5% more events here: its probes' extra lights make the
+    representative refine nodes it would leave alone as shadowed)."""
     scene = load_scene(os.path.join(SCENES, "courtyard.xml"), res=RES)
-    params = dict(VPLS, env_vpls=1024)
+    params = dict(VPLS, env_vpls=1024, coarsen_start_cuts=True)
     ev = {}
     for vis, geo in [(False, False), (True, False), (False, True)]:
         _, integ = _render(scene, "spatial", adjust_visibility=vis, adjust_geometry=geo, **params)
@@ -158,8 +161,8 @@ def test_coarsened_start_cuts_trace_fewer_rays_same_accuracy():
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
     params = dict(VPLS, env_vpls=0)
     bf = np.array(mi.load_dict({"type": "vpl", **params}).render(scene, seed=0, spp=1))
-    on, i_on = _render(scene, "spatial", **params)
-    off, i_off = _render(scene, "spatial", coarsen_start_cuts=False, **params)
+    on, i_on = _render(scene, "spatial", coarsen_start_cuts=True, **params)
+    off, i_off = _render(scene, "spatial", **params)   # (the default)
     assert i_on.stats["spatial"]["coarsened_nodes"] > 0
     assert i_off.stats["spatial"]["coarsened_nodes"] == 0
     assert i_on.stats["shadow_rays"] < i_off.stats["shadow_rays"]
@@ -221,7 +224,8 @@ def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     same engine (measured at 96x54: 1.049x on the wavefront, where the grid over the
     scene's box gave 1.098x; 1.091x on the loop, whose cuts for none are 5% leaner: the
     members keep their representative's finer cut, docs/results.md, "Spatial on the loop
-    engine")."""
+    engine"); measured with the members' coarsening of their start cuts, which undoes
+    part of that: without it, the default, 1.105x on the wavefront and 1.115x on the loop)."""
     path = os.path.join(SCENES, "sky_dome.xml")
     lightcuts_scenes.ensure_for(path)
     scene = load_scene(path, res=(96, 54))
@@ -229,7 +233,8 @@ def test_grid_follows_the_shading_points_inside_a_sky_sphere():
     assert min(bbox.max[i] - bbox.min[i] for i in range(3)) > 150   # the sky sphere's box
     for engine, most in (("wavefront", 1.08), ("loop", 1.12)):
         _, i_none = _render(scene, "none", max_depth=2, cut_engine=engine)
-        _, i_spat = _render(scene, "spatial", max_depth=2, cut_engine=engine)
+        _, i_spat = _render(scene, "spatial", max_depth=2, cut_engine=engine,
+                            coarsen_start_cuts=True)
         sp = i_spat.stats["spatial"]
         assert max(sp["grid_dims"]) == sp["grid_k"]
         assert sp["clusters"] > 100 and sp["points_per_cluster"] > 3
@@ -262,7 +267,7 @@ def test_shared_start_is_the_start_entries(monkeypatch):
     from lightcuts_mi.coherence.spatial import SpatialCoherence
 
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=RES)
-    params = dict(VPLS, env_vpls=0, cut_engine="loop")
+    params = dict(VPLS, env_vpls=0, cut_engine="loop", coarsen_start_cuts=True)
     shared, i_shared = _render(scene, "spatial", **params)
     monkeypatch.setattr(SpatialCoherence, "shared_start", SpatialCoherence.start_cuts)
     entries, i_entries = _render(scene, "spatial", **params)

@@ -17,7 +17,7 @@ class SpatialOptions:
     adjust_visibility: bool = False  #: slower on every scene tried (docs/results.md)
     adjust_geometry: bool = False
     common_cut_relax: float = 1.0  #: threshold multiplier of the common-cut search
-    coarsen: bool = True           #: members merge start-cut siblings their bounds allow
+    coarsen: bool = False          #: slower on the loop engine: merged pairs refined again
 
     #: XML name -> field
     FIELDS = {"grid_k": "grid_k", "grid_density": "grid_density",
@@ -63,7 +63,9 @@ SPATIAL_PARAMS = Schema(
           "searched with ``common_cut_relax * error_threshold``"),
     Param("coarsen_start_cuts", bool, _SO.coarsen, "spatial: before tracing any ray, a "
           "member replaces two sibling nodes of its start cut by their parent where the "
-          "parent's bound at the member meets the threshold (of the representative's total)"),
+          "parent's bound at the member meets the threshold (of the representative's total); "
+          "fewer rays, but most merged pairs are refined again and a packet's lanes load out "
+          "of step: slower on the loop engine"),
 )
 
 

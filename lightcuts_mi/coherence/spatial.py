@@ -44,8 +44,11 @@
        the common cut of their cluster and refine with their own bounds (a second search
        of the same engine, over batches that hold members only; on the loop engine each
        member reads its cluster's common cut where it is, a
-       :class:`~lightcuts_mi.cutsearch.SharedStart`, and loads it into its heap,
-       coarsened as it is loaded), so every point keeps the lightcut error guarantee.
+       :class:`~lightcuts_mi.cutsearch.SharedStart`, and loads it into its heap; with
+       ``coarsen_start_cuts``, coarsened as it is loaded: off by default, since the
+       parents it loads are mostly refined again and a packet's lanes then load out of
+       step, which costs more time than the rays it saves), so every point keeps the
+       lightcut error guarantee.
 
     Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
     points; nodes and rays of the representatives' searches (``rep_*``), the singletons'
@@ -61,10 +64,11 @@
     adjustment can only make common cuts coarser (lower bounds); the visibility-based one
     raises the representative's total, which also coarsens them, except where a probe's
     extra visible light makes the representative refine a node it would otherwise have
-    left alone as fully shadowed (a total of 0 refines everything anyway, so in practice
-    this is rare). The adjustments cost time too (a probe ray per occluded representative
-    entry, eight corner distances per bound), and coarser common cuts mean more refinement
-    below them; with either on, a representative's search no longer gives its own final
+    left alone as fully shadowed (a total of 0 refines everything anyway; on the
+    courtyard at 48x48 that gave 5% more events than no adjustment, without the
+    members' coarsening, and fewer with it). The adjustments cost time too (a probe ray
+    per occluded representative entry, eight corner distances per bound), and coarser
+    common cuts mean more refinement below them; with either on, a representative's search no longer gives its own final
     result, so representatives are searched twice. They lower the over-cut nodes, as the
     sketch says, but not the time (``benchmarks/bench_adjustments.py``; docs/results.md
     holds the figures): both are therefore off by default, and without them the
@@ -640,7 +644,9 @@ class SpatialCoherence(CoherenceStrategy):
         a light refines what a member farther away does not). One level: the rounds of a
         multi-level merge cost more than the rays they save (measured). A wrong guess costs
         no accuracy, and no ray: the member refines the parent again, and the child that
-        shares the parent's representative reuses its visibility."""
+        shares the parent's representative reuses its visibility; but it costs a
+        refinement step, and on the loop engine the merges cost more time than they save
+        (``coarsen_start_cuts`` is off by default: docs/results.md)."""
         poff, pos, parent = self._pairs[kind]
         prank, ppos, _, ppar = expand_csr(poff, pos, local, parent)
         if not dr.width(prank):
