@@ -311,7 +311,7 @@ def test_a_point_off_its_corners_surface_gets_a_full_cut():
     lv, pts = st.leaves, cam.points[0]
     pix = np.asarray(pts.pixel)
     leaf = lv.pixel_leaf[pix]
-    mat, n = st._surface(pts)
+    mat = st._surface(pts)[0]
     own = st._usable(pts, leaf)
     assert np.all(lv.ok[leaf[own]]) and own.any()
     # a block's corner samples are usable in their own accepted block

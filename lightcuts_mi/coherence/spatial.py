@@ -68,8 +68,8 @@
     courtyard at 48x48 that gave 5% more events than no adjustment, without the
     members' coarsening, and fewer with it). The adjustments cost time too (a probe ray
     per occluded representative entry, eight corner distances per bound), and coarser
-    common cuts mean more refinement below them; with either on, a representative's search no longer gives its own final
-    result, so representatives are searched twice. They lower the over-cut nodes, as the
+    common cuts mean more refinement below them; with either on, a representative's
+    search no longer gives its own final result, so representatives are searched twice. They lower the over-cut nodes, as the
     sketch says, but not the time (``benchmarks/bench_adjustments.py``; docs/results.md
     holds the figures): both are therefore off by default, and without them the
     accuracy against the brute-force sum is that of ``none``.
