@@ -49,13 +49,21 @@
        parents it loads are mostly refined again and a packet's lanes then load out of
        step, which costs more time than the rays it saves), so every point keeps the
        lightcut error guarantee.
+    5. **The size cap.** Where the error rule cannot be met within ``max_cut_size``, the
+       cap's nodes are the point's own choice, as in ``none``: the members of a cluster
+       whose common cut reached the cap search from the roots, and a member whose cut
+       reaches the cap from its common cut searches again from the roots (with the
+       representative's nodes filling its budget, points behind a hidden lamp, lit
+       through nodes the representative left coarse, came out 100x too dark).
 
     Statistics (``stats``, reported under ``spatial``): clusters, singletons, clustered
     points; nodes and rays of the representatives' searches (``rep_*``), the singletons'
-    (``singleton_*``) and the members' (``member_*``; ``member_searches``: their searches,
-    one per batch, or more where a batch's common cuts are split into parts of
-    ``MEMBER_START_ENTRIES``); ``nodes_saved`` (nodes a search from
-    the roots would have evaluated above the common cuts); over-cut events and nodes.
+    (``singleton_*``) and the members' (``member_*``, their searches from the roots of
+    step 5 included; ``member_searches``: their searches, one per batch, or more where a
+    batch's common cuts are split into parts of ``MEMBER_START_ENTRIES``);
+    ``limited_clusters``, ``members_from_roots`` and ``members_searched_again`` (step 5);
+    ``nodes_saved`` (nodes a search from the roots would have evaluated above the common
+    cuts); over-cut events and nodes.
 
     ``over cut`` events: points whose start cut contains a node that their own search from
     the roots would not have reached (its parent is already within the threshold there);
@@ -410,6 +418,8 @@ class SpatialCoherence(CoherenceStrategy):
                       "singleton_nodes": 0, "singleton_rays": 0,
                       "nodes_saved": 0, "over_cut_events": 0, "over_cut_nodes": 0,
                       "over_cut_sampled_points": 0, "coarsened_nodes": 0,
+                      "limited_clusters": 0, "members_from_roots": 0,
+                      "members_searched_again": 0,
                       "time_common_cuts_s": 0.0}
 
     @classmethod
@@ -475,6 +485,7 @@ class SpatialCoherence(CoherenceStrategy):
                         "nodes": dr.zeros(mi.UInt32, n)}
         parts = {k: ([], []) for k in s.trees}
         self._rep_total = np.zeros(multi.size)   # the total a member's coarsening expects
+        rep_limited = np.zeros(multi.size, bool)  # the common cut stopped at max_cut_size
         exact = self.exact_common_cuts
         roots = np.concatenate([cl.rep[multi], singles]) if exact else cl.rep[multi]
         for a in range(0, roots.size, self.batch_points):
@@ -492,6 +503,7 @@ class SpatialCoherence(CoherenceStrategy):
             res = self.run(pts.take(u32(r)), keep_cuts=int(m.size), policy=policy,
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
             self._rep_total[a:a + m.size] = np.asarray(res.radiance_mean())[:m.size]
+            rep_limited[a:a + m.size] = np.asarray(res.limited)[:m.size]
             if exact and not share:
                 self._put(pos[r], res)
                 self._rep_share(res, m.size, r.size)
@@ -516,6 +528,7 @@ class SpatialCoherence(CoherenceStrategy):
                 self._rep_share(res, 0, r.size)
         if not share:
             self._done[pos[roots if exact else singles]] = True
+            self._search_limited_clusters(sorted_pts, np.flatnonzero(rep_limited))
         self._shared = {}
         for k, (rp, nd) in parts.items():
             if rp:
@@ -524,6 +537,27 @@ class SpatialCoherence(CoherenceStrategy):
         dr.sync_thread()
         st["time_common_cuts_s"] += time.perf_counter() - t0
         return sorted_pts
+
+    def _search_limited_clusters(self, sorted_pts: ShadingPoints, limited: np.ndarray) -> None:
+        """The members of the clusters whose common cut stopped at ``max_cut_size``
+        (``limited``: their indices) search from the roots, as in ``none``: from a common
+        cut that holds the whole budget a member could refine nothing, and its cut would be
+        the one the representative's bounds chose (a point behind a hidden lamp, whose
+        light reaches it through nodes the representative left coarse, came out 100x too
+        dark). Counted as members (``members_from_roots``)."""
+        st = self.stats
+        if not limited.size:
+            return
+        todo = np.flatnonzero(~self._done & np.isin(self.common_cut_of, limited))
+        st["limited_clusters"] += int(limited.size)
+        st["members_from_roots"] += int(todo.size)
+        for a in range(0, todo.size, self.batch_points):
+            r = todo[a:a + self.batch_points]
+            res = self.run(sorted_pts.take(u32(r)))
+            self._put(r, res)
+            st["member_nodes"] += res.counters["nodes_evaluated"]
+            st["member_rays"] += res.counters["shadow_rays"]
+        self._done[todo] = True
 
     def _csr(self, kind: str, rp, nd, n_clusters: int) -> tuple:
         """The common cuts of one kind as CSR arrays from their entries (cluster ``rp``,
@@ -702,6 +736,18 @@ class SpatialCoherence(CoherenceStrategy):
             idx = u32(todo[part])
             for f in out:
                 scatter(out[f], getattr(res, f), idx)
+            # a member whose cut stopped at max_cut_size from its common cut searches again
+            # from the roots: the nodes that fill its budget are then chosen by its own
+            # bounds (as in none), not by its representative's
+            again = np.flatnonzero(np.asarray(res.limited))
+            if again.size:
+                r2 = self.run(mpts.take(u32(again)))
+                self.counters["limited_points"] -= int(again.size)   # (counted again)
+                st["members_searched_again"] += int(again.size)
+                st["member_nodes"] += r2.counters["nodes_evaluated"]
+                st["member_rays"] += r2.counters["shadow_rays"]
+                for f in out:
+                    scatter(out[f], getattr(r2, f), u32(todo[part][again]))
             # over-cut events, counted on every OVER_CUT_STRIDE-th member (a parent bound
             # per start entry costs as much as the members' own bounds) and scaled, of
             # the start cut each member loaded (shared: made again for those members)

@@ -125,12 +125,16 @@ class CutResult:
     #: the cuts' entries are in ascending order of point, then of the node's depth-first
     #: position (the loop engine's; the wavefront's are in no order)
     depth_first: bool = False
+    #: per point: the cut stopped at ``max_cut_size`` before the rule was met (and was
+    #: not summed exactly instead, :meth:`~.search.CutSearch._exact_unbounded`)
+    limited: "mi.Bool" = None
 
     @classmethod
     def empty(cls, counters: dict) -> "CutResult":
         """The result of a search over no points."""
         z = dr.zeros(mi.UInt32, 0)
-        return cls(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z, counters=counters)
+        return cls(dr.zeros(mi.Color3f, 0), dr.zeros(mi.Float, 0), z, z, z, counters=counters,
+                   limited=dr.zeros(mi.Bool, 0))
 
     def radiance_mean(self) -> "mi.Float":
         """The per-point total the threshold is relative to (mean of RGB)."""

@@ -116,7 +116,7 @@ def loop_search(cs, pts: ShadingPoints, pdata: dict | None = None,
     cuts = {k: concat_entries([r.cuts[k] for r in parts if k in r.cuts]) for k in cs.trees}
     return CutResult(cat("radiance"), cat("bound"), cat("cut_size"), cat("rays"),
                      cat("nodes"), {k: e for k, e in cuts.items() if e is not None},
-                     counters, depth_first=True)
+                     counters, depth_first=True, limited=cat("limited"))
 
 def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
           keep: int, policy=None) -> CutResult:
@@ -339,7 +339,8 @@ def _loop(cs, pts: ShadingPoints, pdata: dict, start: dict | SharedStart | None,
     if cs.visibility:
         cs._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
     counters["shadow_rays"] = int(dr.sum(rays)[0])
-    return CutResult(radiance, bound, size, rays, nodes, cuts, counters, depth_first=True)
+    return CutResult(radiance, bound, size, rays, nodes, cuts, counters, depth_first=True,
+                     limited=limited)
 
 def _depth_first(cs, size, K: int, ids, mgv, err) -> tuple:
     """The loop's written-out slots (``K`` per point, the first ``size`` of each in

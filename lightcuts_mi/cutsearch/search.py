@@ -279,7 +279,7 @@ class CutSearch:
         lobe came out 26% dark), so they get the exact sum over all lights instead (their
         cut covers every light once): the ``vpl`` integrator's answer, at its cost, for
         these points only. Counted in ``exact_points`` and, per BSDF, in
-        ``unbounded_points``."""
+        ``unbounded_points``; ``limited`` is cleared for them."""
         unb = pdata["pm"].unbounded
         if not dr.any(unb):
             return
@@ -294,7 +294,8 @@ class CutSearch:
         scatter(radiance, L, idx)
         scatter(bound, 0.0, idx)
         scatter(rays, dr.gather(mi.UInt32, rays, idx) + r, idx)
-        dr.eval(radiance, bound, rays)
+        scatter(limited, False, idx)   # (exact: no longer limited)
+        dr.eval(radiance, bound, rays, limited)
         counters["exact_points"] += dr.width(idx)
 
 

@@ -272,7 +272,7 @@ def wavefront_search(cs, pts: ShadingPoints, start: dict | None = None,
     if final_check and cs.visibility:   # (without: the stochastic estimator's cuts)
         cs._exact_unbounded(pts, pdata, limited, radiance, bound, rays, counters)
     counters["shadow_rays"] = int(dr.sum(rays)[0])
-    return CutResult(radiance, bound, size, rays, nodes, cuts, counters)
+    return CutResult(radiance, bound, size, rays, nodes, cuts, counters, limited=limited)
 
 
 def _bound_sum(frozen: dict, width: int) -> "mi.Float64":
