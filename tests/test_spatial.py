@@ -79,18 +79,22 @@ def test_spatial_matches_brute_force_like_none_with_fewer_nodes(name):
     assert sp["nodes_saved"] > 0
 
 
-def test_members_stop_at_the_size_cap_only_with_their_own_cut():
-    """A member whose cut would reach ``max_cut_size`` gets the cut its own search from the
-    roots finds (as in ``none``), not its representative's: behind the Room's hidden lamps
+@pytest.mark.parametrize("mode", ["spatial", "sharing"])
+def test_members_stop_at_the_size_cap_only_with_their_own_cut(mode):
+    """A point whose cut would reach ``max_cut_size`` from a shared cut (a cluster's common
+    cut, an image block's shared cut) gets the cut its own search from the roots finds (as
+    in ``none``), not the shared cut's owner's: behind the Room's hidden lamps
     (``hide_emitters``) the points of a cluster are lit through different nodes, and
     members that started from a common cut at the cap came out up to 100x too dark (0.27
-    of ``none`` here, 13 pixels over 5% off, before the fix). The same points are limited
-    in both modes, and no lit pixel is far from ``none``'s."""
-    scene = load_scene(os.path.join(SCENES, "room.xml"), res=(96, 72))
+    of ``none`` here, 13 pixels over 5% off, before the fix; ``sharing`` limited 7 more
+    points than ``none`` at 160x120). The same points are limited in every mode, and no
+    lit pixel is far from ``none``'s."""
+    scene = load_scene(os.path.join(SCENES, "room.xml"),
+                       res=(96, 72) if mode == "spatial" else (160, 120))
     params = dict(area_vpls=1024, indirect_vpls=32000, vpl_seed=0, estimator="bounded",
                   hide_emitters=True)
     none, i_none = _render(scene, "none", **params)
-    spat, i_spat = _render(scene, "spatial", **params)
+    spat, i_spat = _render(scene, mode, **params)
     n, s = none.mean(2), spat.mean(2)
     lit = n > 0.05 * n.mean()
     ratio = s[lit] / n[lit]
@@ -98,8 +102,9 @@ def test_members_stop_at_the_size_cap_only_with_their_own_cut():
         (ratio.min(), int((np.abs(ratio - 1) > 0.05).sum()))
     assert abs(s.mean() / n.mean() - 1) < 1e-3
     assert i_spat.stats["cut_limited_points"] == i_none.stats["cut_limited_points"] > 0
-    sp = i_spat.stats["spatial"]
-    assert sp["limited_clusters"] > 0 and sp["members_from_roots"] > 0, sp
+    sp = i_spat.stats[mode]
+    if mode == "spatial":
+        assert sp["limited_clusters"] > 0 and sp["members_from_roots"] > 0, sp
 
 
 def test_adjustments_lower_over_cut_events():

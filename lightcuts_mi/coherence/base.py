@@ -24,7 +24,9 @@ from dataclasses import dataclass
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
+from ..arrays import scatter, u32
 from ..cutsearch import CutResult, CutSearch, fold, new_counters
 from ..shading import ShadingPoints
 
@@ -93,6 +95,33 @@ class CoherenceStrategy:
         """``CutSearch.search`` whose counters count as this strategy's."""
         res = self.search.search(pts, **kw)
         fold(self.counters, res.counters)
+        return res
+
+    def run_from(self, pts: ShadingPoints, start, **kw) -> CutResult:
+        """:meth:`run` from a shared ``start`` cut (a cluster's common cut, an image
+        block's shared cut); a point whose cut reaches ``max_cut_size`` there searches
+        again from the roots, so that the nodes filling a capped cut are the point's own
+        largest bounds, as in ``none``, not the ones the cut's owner chose (from a shared
+        cut at the cap a point refines nothing: behind a hidden lamp, lit through nodes
+        the owner left coarse, points came out up to 100x too dark). The points' rays and
+        nodes are both searches'; ``counters["searched_again"]`` counts those points."""
+        res = self.run(pts, start=start, **kw)
+        again = np.flatnonzero(np.asarray(res.limited)) if pts.count else np.zeros(0, int)
+        res.counters["searched_again"] = int(again.size)
+        if not again.size:
+            return res
+        idx = u32(again)
+        r2 = self.run(pts.take(idx))
+        for f in ("radiance", "bound", "cut_size", "limited"):
+            scatter(getattr(res, f), getattr(r2, f), idx)
+        for f in ("rays", "nodes"):
+            scatter(getattr(res, f), dr.gather(mi.UInt32, getattr(res, f), idx) +
+                    getattr(r2, f), idx)
+        dr.eval(res.radiance, res.bound, res.cut_size, res.limited, res.rays, res.nodes)
+        # (the limited points counted again: once, as their second search's)
+        for c in (res.counters, self.counters):
+            c["limited_points"] -= int(again.size)
+        fold(res.counters, {k: v for k, v in r2.counters.items() if k != "unbounded_points"})
         return res
 
     def cuts(self, pts: ShadingPoints, start: dict | None = None) -> CutResult:

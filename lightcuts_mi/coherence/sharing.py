@@ -11,7 +11,9 @@ over the union in depth-first order (:func:`~.image_blocks.meet_cuts`, also the 
 of reconstruction's pixels). Every other pixel of the block
 starts ``CutSearch.search`` from the shared cut: it evaluates the cut with its own
 shadow rays and refines it with its own bounds, so it keeps the lightcut error
-guarantee (the shared cut is never used as is). A block without any valid corner
+guarantee (the shared cut is never used as is); a pixel whose cut reaches
+``max_cut_size`` from it searches again from the roots, so that a capped cut is the
+pixel's own (:meth:`~.base.CoherenceStrategy.run_from`). A block without any valid corner
 starts from the roots; a min_block block whose corners still disagree shares anyway
 (the shared cut only changes the work, not the guarantee).
 """
@@ -35,7 +37,8 @@ class CutSharingCoherence(ImageCoherence):
         #: kind -> the shared cut of every leaf block (:attr:`leaves`) as CSR arrays on the
         #: host: (offsets per block, nodes); made by the first :meth:`order`
         self.shared_cuts: dict = {}
-        self.stats.update({"shared_cut_nodes": 0, "nodes_saved": 0, "roots_points": 0})
+        self.stats.update({"shared_cut_nodes": 0, "nodes_saved": 0, "roots_points": 0,
+                           "searched_again": 0})
 
     def _block_test(self, level, corners, ctx):
         self._compute_corners(ctx["pts"], ctx["pix2pt"], corners.ravel())
@@ -86,4 +89,6 @@ class CutSharingCoherence(ImageCoherence):
             st["shared_cut_nodes"] += int(c[~none].sum())
             st["nodes_saved"] += int(np.maximum(c[~none] - 1, 0).sum())
             st["roots_points"] += int(none.sum())
-        return self.run(pts, start=start)
+        res = self.run_from(pts, start)
+        st["searched_again"] += res.counters["searched_again"]
+        return res

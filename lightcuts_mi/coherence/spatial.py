@@ -52,7 +52,8 @@
     5. **The size cap.** Where the error rule cannot be met within ``max_cut_size``, the
        cap's nodes are the point's own choice, as in ``none``: the members of a cluster
        whose common cut reached the cap search from the roots, and a member whose cut
-       reaches the cap from its common cut searches again from the roots (with the
+       reaches the cap from its common cut searches again from the roots
+       (:meth:`~.base.CoherenceStrategy.run_from`; with the
        representative's nodes filling its budget, points behind a hidden lamp, lit
        through nodes the representative left coarse, came out 100x too dark).
 
@@ -728,7 +729,8 @@ class SpatialCoherence(CoherenceStrategy):
             mpts = pts.take(u32(todo[part]))
             start, pdata = self.shared_start(cuts[part], mpts) if shared else \
                 self.start_cuts(cuts[part], mpts)
-            res = self.run(mpts, start=start, pdata=pdata)
+            res = self.run_from(mpts, start, pdata=pdata)
+            st["members_searched_again"] += res.counters["searched_again"]
             st["member_searches"] += 1
             st["member_nodes"] += res.counters["nodes_evaluated"]
             st["member_rays"] += res.counters["shadow_rays"]
@@ -736,18 +738,6 @@ class SpatialCoherence(CoherenceStrategy):
             idx = u32(todo[part])
             for f in out:
                 scatter(out[f], getattr(res, f), idx)
-            # a member whose cut stopped at max_cut_size from its common cut searches again
-            # from the roots: the nodes that fill its budget are then chosen by its own
-            # bounds (as in none), not by its representative's
-            again = np.flatnonzero(np.asarray(res.limited))
-            if again.size:
-                r2 = self.run(mpts.take(u32(again)))
-                self.counters["limited_points"] -= int(again.size)   # (counted again)
-                st["members_searched_again"] += int(again.size)
-                st["member_nodes"] += r2.counters["nodes_evaluated"]
-                st["member_rays"] += r2.counters["shadow_rays"]
-                for f in out:
-                    scatter(out[f], getattr(r2, f), u32(todo[part][again]))
             # over-cut events, counted on every OVER_CUT_STRIDE-th member (a parent bound
             # per start entry costs as much as the members' own bounds) and scaled, of
             # the start cut each member loaded (shared: made again for those members)
