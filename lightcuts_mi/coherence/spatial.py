@@ -64,7 +64,9 @@
     batch's common cuts are split into parts of ``MEMBER_START_ENTRIES``);
     ``limited_clusters``, ``members_from_roots`` and ``members_searched_again`` (step 5);
     ``nodes_saved`` (nodes a search from the roots would have evaluated above the common
-    cuts); over-cut events and nodes.
+    cuts); over-cut events and nodes; ``time_common_cuts_s``, the time of :meth:`order`
+    (the clustering and the searches from the roots: the representatives', the
+    singletons' and those of the members of clusters at the cap).
 
     ``over cut`` events: points whose start cut contains a node that their own search from
     the roots would not have reached (its parent is already within the threshold there);
