@@ -491,11 +491,7 @@ def _bound_add(acc: tuple, err, add: bool) -> tuple:
 
 # The loop engine's priority queue: one max-heap per lane in local memory (a tuple of
 # ``dr.alloc_local`` buffers, the first the key, and the lanes' entry counts), for use
-# inside ``dr.while_loop``; Walter's queue of the largest bound first. A node has
-# ``1 << HEAP_SHIFT`` children: a 4-ary heap is half as deep as a binary one, and a
-# refinement's sift down the heap (all the way, mostly: the children's bounds are small)
-# takes half the loop's iterations.
-HEAP_SHIFT = 2
+# inside ``dr.while_loop``; Walter's queue of the largest bound first.
 
 @dataclass
 class Split:
@@ -596,12 +592,12 @@ def heap_push(heap: tuple, count, entry: tuple, active) -> tuple:
 
     def cond(i, heap):
         up = active & (i > 0)
-        return up & (heap[0].read((i - 1) >> HEAP_SHIFT, up) < err)
+        return up & (heap[0].read((i - 1) >> 1, up) < err)
 
     def body(i, heap):
         # (a loop's body runs on a whole packet: the lanes out of the loop must not touch
         # local memory, which the loop's mask does not cover)
-        par, up = (i - 1) >> HEAP_SHIFT, cond(i, heap)
+        par, up = (i - 1) >> 1, cond(i, heap)
         for b in heap:
             b.write(b.read(par, up), i, up)
         return dr.select(up, par, i), heap
@@ -621,14 +617,11 @@ def heap_replace_top(heap: tuple, count, entry: tuple, insert, active=True) -> t
     count = dr.select(active & ~insert, last, count)
 
     def larger_child(i, heap):
-        first = (i << HEAP_SHIFT) + 1
-        c, ec = first, heap[0].read(first, active & (first < count))
-        for k in range(1, 1 << HEAP_SHIFT):
-            has = active & (first + k < count)
-            e = heap[0].read(first + k, has)
-            more = has & (e > ec)
-            c, ec = dr.select(more, first + k, c), dr.select(more, e, ec)
-        return c, active & (first < count) & (ec > x[0])
+        l = 2 * i + 1
+        has_l, has_r = l < count, l + 1 < count
+        el, er = heap[0].read(l, has_l), heap[0].read(l + 1, has_r)
+        right = has_r & (er > el)
+        return dr.select(right, l + 1, l), active & has_l & (dr.select(right, er, el) > x[0])
 
     def cond(i, heap):
         return larger_child(i, heap)[1]
