@@ -319,16 +319,23 @@ def load_scene(path: str, *, res: tuple[int, int] | None = None, spp: int | None
         # 'merge' shape node; transform_all re-runs upgrade/resolve as no-ops.
         cfg, state = _parse_resolved(path, params)
         _apply_overrides(state, path, res, spp, integrator)
+        msg = None
         try:
             mi.parser.transform_all(cfg, state)
             scene = mi.parser.instantiate(cfg, state)
         except RuntimeError as e:
             msg = mitsuba_error_line(e)
-            hint = ""
-            if "not found" in msg and "Plugin" in msg:
-                hint = (" (check the type= name; a Python plugin must be registered, e.g. by "
-                        "'import lightcuts_mi', before loading)")
-            raise SceneError(f"cannot load scene {path}: {msg}{hint}") from None
+    if msg is not None:
+        # Raised outside the handler, with the parse state dropped: a traceback kept alive
+        # (a notebook's, pytest's) must not hold the half-instantiated objects, which stay
+        # registered with Dr.Jit: the next emitter call of any scene traced them and
+        # crashed (a segfault in generate_vpls; tests/test_scene_io.py).
+        cfg = state = None
+        hint = ""
+        if "not found" in msg and "Plugin" in msg:
+            hint = (" (check the type= name; a Python plugin must be registered, e.g. by "
+                    "'import lightcuts_mi', before loading)")
+        raise SceneError(f"cannot load scene {path}: {msg}{hint}") from None
     if not isinstance(scene, mi.Scene):
         raise SceneError(f"{path} describes a {type(scene).__name__}, not a <scene>")
     return scene

@@ -3,6 +3,8 @@ writes and round trips; also that every project scene loads and renders."""
 import glob
 import os
 import pathlib
+import subprocess
+import sys
 
 import mitsuba as mi
 import numpy as np
@@ -113,6 +115,34 @@ def test_unknown_plugin_and_bad_parameter(tmp_path):
         load_scene(p)
     except SceneError as e:
         assert "\n" not in str(e)
+
+
+def test_a_failed_load_kept_in_a_traceback_does_not_crash_the_next_render(tmp_path):
+    """A scene whose mesh is missing fails to load; while its SceneError is kept (a
+    notebook's last traceback, pytest's report of a failed test), another scene still
+    renders. The error once held the half-instantiated emitters, which stayed registered
+    with Dr.Jit: the next render's emitter sampling traced them and segfaulted (in a
+    subprocess here, since a crash would take the test runner with it)."""
+    bad = _write(tmp_path, "bad.xml", '<scene version="3.0.0"><shape type="rectangle">'
+                 '<emitter type="area"/></shape><shape type="ply">'
+                 '<string name="filename" value="missing.ply"/><emitter type="area"/>'
+                 '</shape></scene>')
+    code = f"""
+import lightcuts_mi, mitsuba as mi
+mi.set_variant({mi.variant()!r})
+from lightcuts_mi.scene_io import SceneError, load_scene
+try:
+    load_scene({bad!r})
+except SceneError as e:
+    kept = e
+assert "missing.ply" in str(kept)
+scene = load_scene({CBOX_AREA!r}, res=(8, 8))
+mi.load_dict({{"type": "lightcuts", "area_vpls": 16, "indirect_vpls": 0}}).render(scene, spp=1)
+print("rendered")
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0 and "rendered" in p.stdout, (p.returncode, p.stderr[-2000:])
 
 
 @pytest.mark.skipif(not SHARED_CBOX.exists(), reason="shared scenes not present")

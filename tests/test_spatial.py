@@ -89,8 +89,9 @@ def test_members_stop_at_the_size_cap_only_with_their_own_cut(mode):
     of ``none`` here, 13 pixels over 5% off, before the fix; ``sharing`` limited 7 more
     points than ``none`` at 160x120). The same points are limited in every mode, and no
     lit pixel is far from ``none``'s."""
-    scene = load_scene(os.path.join(SCENES, "room.xml"),
-                       res=(96, 72) if mode == "spatial" else (160, 120))
+    path = os.path.join(SCENES, "room.xml")
+    lightcuts_scenes.ensure_for(path)   # a fresh clone has no meshes yet
+    scene = load_scene(path, res=(96, 72) if mode == "spatial" else (160, 120))
     params = dict(area_vpls=1024, indirect_vpls=32000, vpl_seed=0, estimator="bounded",
                   hide_emitters=True)
     none, i_none = _render(scene, "none", **params)
