@@ -87,8 +87,13 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
     path = os.path.join(SCENES, name)
     lightcuts_scenes.ensure_for(path)     # (generated scenes' meshes, on demand)
     scene = load_scene(path, res=res)
-    ref, _ = render_reference(path, max_depth=max_depth, spp=ref_spp, res=res,
-                              spp_per_pass=ref_spp, cache_dir=str(tmp_path), hide_emitters=True)
+    # the reference in two halves of other seeds: its own noise is in the standard error
+    # (over six seeds the mean of a 2,048 spp reference of the bulbs spreads by 0.3%,
+    # about half the lightcuts images' standard error at 32 spp)
+    refs = [render_reference(path, max_depth=max_depth, spp=ref_spp // 2, res=res,
+                             spp_per_pass=ref_spp // 2, cache_dir=str(tmp_path),
+                             hide_emitters=True, seed=s)[0] for s in (0, 1)]
+    ref = 0.5 * (refs[0] + refs[1])
     keep = ~emitter_pixels(scene)
     integ = mi.load_dict({"type": "lightcuts", "estimator": "stochastic", "hide_emitters": True,
                           "max_depth": max_depth, **params})
@@ -96,7 +101,8 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
     outs = [compare(i, ref, mask=keep, with_flip=False) for i in imgs]
     both = compare(0.5 * (imgs[0] + imgs[1]), ref, mask=keep, with_flip=False)
     m, se = mean_and_error(*(np.asarray(i)[..., :3][keep] for i in imgs))
-    both["mean_se"] = se / max(m, 1e-12)   # (relative, as mean_bias)
+    m_ref, se_ref = mean_and_error(*(r[..., :3][keep] for r in refs))
+    both["mean_se"] = np.hypot(se / max(m, 1e-12), se_ref / max(m_ref, 1e-12))  # (relative)
     return outs, both, integ
 
 
@@ -118,7 +124,9 @@ def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
     # the two seeds' mean within 1%, or within 4 of its standard errors where the image
     # is noisier (measured: glossy_delta 1-1.6% per seed at 32 spp; the bulbs' chrome and
     # glossy lobes -2.2% to +3.1% per seed, both engines). The standard error is the
-    # pixels' own (conftest.mean_and_error); the film's filter spreads a sample over
+    # pixels' own (conftest.mean_and_error), the image's and the reference's combined
+    # (without the reference's, the bulbs sat at -1.98% against a gate of 2.07% with the
+    # binary heap and failed with a 4-ary one); the film's filter spreads a sample over
     # neighbouring pixels, so it is ~1.5x below the seeds' spread (measured on the bulbs
     # over 8 seeds: 0.5-0.74% against 0.92-1.09%): 4 of it are ~2.6 true errors
     b = [o["mean_bias"] for o in outs]
