@@ -117,6 +117,15 @@ def test_unknown_plugin_and_bad_parameter(tmp_path):
         assert "\n" not in str(e)
 
 
+def test_a_generated_scene_without_its_meshes_says_how_to_write_them(tmp_path):
+    """room.xml on a fresh clone has no meshes yet: load_scene names the missing file and
+    how to write them (lightcuts_scenes), not only Mitsuba's 'file not found'."""
+    import shutil
+    shutil.copy(SCENES / "room.xml", tmp_path / "room.xml")
+    with pytest.raises(SceneError, match=r"room_\w+\.ply.*not found.*ensure_for.*make_scenes"):
+        load_scene(str(tmp_path / "room.xml"), res=(8, 6))
+
+
 def test_a_failed_load_kept_in_a_traceback_does_not_crash_the_next_render(tmp_path):
     """A scene whose mesh is missing fails to load; while its SceneError is kept (a
     notebook's last traceback, pytest's report of a failed test), another scene still
