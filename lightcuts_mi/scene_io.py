@@ -338,7 +338,7 @@ def load_scene(path: str, *, res: tuple[int, int] | None = None, spp: int | None
         elif "file not found" in msg and _names_generated_meshes(path):
             hint = (" (the project's generated scenes write their meshes on demand: call "
                     "lightcuts_scenes.ensure_for(path) or run 'python scenes/make_scenes.py' "
-                    "first; 'lightcuts-mi render' does it itself)")
+                    "first)")
         raise SceneError(f"cannot load scene {path}: {msg}{hint}") from None
     if not isinstance(scene, mi.Scene):
         raise SceneError(f"{path} describes a {type(scene).__name__}, not a <scene>")

@@ -89,7 +89,7 @@ def _mean_bias(name, params, max_depth, spp, ref_spp=2048, res=RES, tmp_path=Non
     scene = load_scene(path, res=res)
     # the reference in two halves of other seeds: its own noise is in the standard error
     # (over six seeds the mean of a 2,048 spp reference of the bulbs spreads by 0.3%,
-    # about half the lightcuts images' standard error at 32 spp)
+    # against the lightcuts images' standard error of 0.5% at 32 spp)
     refs = [render_reference(path, max_depth=max_depth, spp=ref_spp // 2, res=res,
                              spp_per_pass=ref_spp // 2, cache_dir=str(tmp_path),
                              hide_emitters=True, seed=s)[0] for s in (0, 1)]
@@ -125,8 +125,8 @@ def test_paths_converge_to_the_path_tracer(name, params, depth, tmp_path):
     # is noisier (measured: glossy_delta 1-1.6% per seed at 32 spp; the bulbs' chrome and
     # glossy lobes -2.2% to +3.1% per seed, both engines). The standard error is the
     # pixels' own (conftest.mean_and_error), the image's and the reference's combined
-    # (without the reference's, the bulbs sat at -1.98% against a gate of 2.07% with the
-    # binary heap and failed with a 4-ary one); the film's filter spreads a sample over
+    # (without the reference's, the bulbs sat at -1.98% against a gate of 2.07%, and a
+    # heap that breaks ties otherwise put them outside it); the film's filter spreads a sample over
     # neighbouring pixels, so it is ~1.5x below the seeds' spread (measured on the bulbs
     # over 8 seeds: 0.5-0.74% against 0.92-1.09%): 4 of it are ~2.6 true errors
     b = [o["mean_bias"] for o in outs]
