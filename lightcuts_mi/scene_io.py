@@ -335,17 +335,17 @@ def load_scene(path: str, *, res: tuple[int, int] | None = None, spp: int | None
         if "not found" in msg and "Plugin" in msg:
             hint = (" (check the type= name; a Python plugin must be registered, e.g. by "
                     "'import lightcuts_mi', before loading)")
-        elif "file not found" in msg and _names_generated_meshes(path):
+        elif "file not found" in msg and names_generated_meshes(path):
             hint = (" (the project's generated scenes write their meshes on demand: call "
                     "lightcuts_scenes.ensure_for(path) or run 'python scenes/make_scenes.py' "
-                    "first)")
+                    "first; 'lightcuts-mi render' does it itself)")
         raise SceneError(f"cannot load scene {path}: {msg}{hint}") from None
     if not isinstance(scene, mi.Scene):
         raise SceneError(f"{path} describes a {type(scene).__name__}, not a <scene>")
     return scene
 
 
-def _names_generated_meshes(path: str) -> bool:
+def names_generated_meshes(path: str) -> bool:
     """Whether a scene file references meshes under ``generated/`` (lightcuts_scenes')."""
     try:
         with open(path, errors="replace") as fh:

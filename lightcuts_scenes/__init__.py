@@ -39,8 +39,9 @@ with ``einsum``. Layout jitter comes from ``default_rng`` with fixed
 seeds, so the same numpy gives the same bytes (across machines, transcendental functions
 may differ in the last bit; the triangle counts never do).
 """
-from .generate import SCENE_FILES, SCENES, ensure, ensure_for, main, scene_meshes, triangle_counts
+from .generate import (SCENE_FILES, SCENES, ensure, ensure_for, generated_scene, main,
+                       scene_meshes, triangle_counts)
 from .files import GENERATED, SCENES_DIR
 
 __all__ = ["SCENES", "SCENE_FILES", "GENERATED", "SCENES_DIR", "scene_meshes",
-           "triangle_counts", "ensure", "ensure_for", "main"]
+           "triangle_counts", "ensure", "ensure_for", "generated_scene", "main"]

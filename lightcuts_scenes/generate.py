@@ -118,14 +118,21 @@ def ensure(names=None, force: bool = False, out_dir=None, verbose: bool = False)
     return paths
 
 
+def generated_scene(xml_path) -> str | None:
+    """The generated scene whose meshes a scene file loads, by its name: ``room.xml`` ->
+    room, ``hall.xml`` -> hall, ``bulbs.xml``, ``bulbs_mesh.xml``, ``sky_dome.xml`` ->
+    room, ``bulbs_panels.xml`` -> bulbs (:data:`USES`); None for any other name."""
+    stem = Path(xml_path).stem
+    name = USES.get(stem, stem)
+    return name if name in SCENES else None
+
+
 def ensure_for(xml_path) -> list[Path]:
-    """:func:`ensure` the meshes a scene file needs: ``room.xml`` -> room, ``hall.xml`` ->
-    hall, ``bulbs.xml``, ``bulbs_mesh.xml``, ``sky_dome.xml`` -> room, ``bulbs_panels.xml``
-    -> bulbs (:data:`USES`), in
+    """:func:`ensure` the meshes a scene file needs (:func:`generated_scene`) in
     ``generated/`` beside the XML; [] for any other scene."""
     p = Path(xml_path).resolve()
-    name = USES.get(p.stem, p.stem)
-    if name in SCENES:
+    name = generated_scene(p)
+    if name is not None:
         return ensure([name], out_dir=p.parent / "generated")
     return []
 

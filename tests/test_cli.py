@@ -163,16 +163,18 @@ def test_render_scene_integrator_defaults_and_merge(tmp_path):
     assert read_image(tmp_path / "o.exr").shape == (8, 8, 3)
 
 
-def test_render_generated_scene_writes_its_meshes(tmp_path):
-    """room.xml on a fresh clone has no meshes yet: render writes them first (once)."""
-    shutil.copy(os.path.join(ROOT, "scenes", "room.xml"), tmp_path / "room.xml")
-    p = cli("render", "room.xml", "-o", "room.exr", "--res", "8x6", "--spp", "1",
-            "-D", "area_vpls=2", cwd=tmp_path)
+@pytest.mark.parametrize("scene", ["room.xml", "sky_dome.xml"])
+def test_render_generated_scene_writes_its_meshes(tmp_path, scene):
+    """A generated scene on a fresh clone has no meshes yet: render writes them first
+    (once), also for a scene that loads another one's meshes (sky_dome.xml: the Room's)."""
+    shutil.copy(os.path.join(ROOT, "scenes", scene), tmp_path / scene)
+    p = cli("render", scene, "-o", "out.exr", "--res", "8x6", "--spp", "1",
+            "-D", "area_vpls=2", cwd=tmp_path, timeout=600)   # (cold kernels: minutes)
     assert p.returncode == 0, p.stderr
-    assert "writing the meshes of room.xml" in p.stderr
+    assert f"writing the meshes of {scene}" in p.stderr
     assert (tmp_path / "generated" / "room.json").is_file()
     assert len(list((tmp_path / "generated").glob("room_*.ply"))) > 5
-    assert read_image(tmp_path / "room.exr").shape == (6, 8, 3)
+    assert read_image(tmp_path / "out.exr").shape == (6, 8, 3)
 
 
 # ----------------------------------------------------------------------------- reference

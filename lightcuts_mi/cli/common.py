@@ -216,21 +216,16 @@ def _setup_variant(variant: str):
 
 def _scene_file(path: str) -> str:
     """The scene's absolute path, after checking it exists and writing the meshes of a
-    generated benchmark scene (room.xml, hall.xml: ``generated/<stem>_*.ply``) if they are
-    missing."""
+    generated benchmark scene (room.xml, sky_dome.xml, hall.xml, bulbs*.xml:
+    ``generated/<scene>_*.ply``) if they are missing."""
     import lightcuts_scenes   # the scene generator: not the renderer's
-    from ..scene_io import check_path
+    from ..scene_io import check_path, names_generated_meshes
 
     path = check_path(path)  # SceneError: not found / not a file, with what to do
-    stem = os.path.splitext(os.path.basename(path))[0]
-    try:
-        with open(path, errors="replace") as fh:
-            generated = f"generated/{stem}_" in fh.read()   # not just any 'room.xml'
-    except OSError as e:
-        raise CLIError(f"cannot read scene {path}: {e.strerror or e}") from None
-    if stem in lightcuts_scenes.SCENES and generated:
+    name = lightcuts_scenes.generated_scene(path)
+    if name is not None and names_generated_meshes(path):   # not just any 'room.xml'
         gen = os.path.join(os.path.dirname(path), "generated")
-        if not os.path.isfile(os.path.join(gen, f"{stem}.json")):
+        if not os.path.isfile(os.path.join(gen, f"{name}.json")):
             print(f"{PROG}: writing the meshes of {os.path.basename(path)} into {gen} "
                   "(once)", file=sys.stderr)
         try:
