@@ -5,8 +5,10 @@ loop engine), ``none`` on the wavefront and ``spatial``.
 
     python benchmarks/bench_spatial_rays.py --res 128x96
     python benchmarks/bench_spatial_rays.py --scenes room --res 320x240 --room-vpls --time
+    python benchmarks/bench_spatial_rays.py --res 128x96 --spatial-params '{"grid_density": 5.66}'
 """
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -35,6 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument("--room-vpls", action="store_true", help="bench_engine.py's VPLs")
     ap.add_argument("--time", action="store_true")
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--spatial-params", type=json.loads, default={},
+                    help="integrator parameters of the spatial renders only (JSON)")
     a = ap.parse_args(argv)
     mi.set_variant(a.variant)
     import lightcuts_scenes
@@ -51,7 +55,9 @@ def main(argv=None) -> int:
         lightcuts_scenes.ensure_for(path)
         scene = load_scene(path, res=(w, h))
         modes = MODES if a.time else {m: MODES[m] for m in ("none", "spatial")}
-        integ = {m: mi.load_dict({"type": "lightcuts", **p, **extra}) for m, p in modes.items()}
+        integ = {m: mi.load_dict({"type": "lightcuts", **p, **extra,
+                                  **(a.spatial_params if m == "spatial" else {})})
+                 for m, p in modes.items()}
         times = {m: [] for m in integ}
         for m, i in integ.items():   # (the first render compiles)
             i.render(scene, seed=0, spp=1)
