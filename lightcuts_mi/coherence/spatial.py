@@ -51,8 +51,9 @@
        lightcut error guarantee.
     5. **The size cap.** Where the error rule cannot be met within ``max_cut_size``, the
        cap's nodes are the point's own choice, as in ``none``: the members of a cluster
-       whose common cut reached the cap search from the roots, and a member whose cut
-       reaches the cap from its common cut searches again from the roots
+       whose common cut reached the cap (or :data:`NEAR_CAP` of it, from where most
+       members would reach it) search from the roots, and a member whose cut reaches
+       the cap from its common cut searches again from the roots
        (:meth:`~.base.CoherenceStrategy.run_from`; with the
        representative's nodes filling its budget, points behind a hidden lamp, lit
        through nodes the representative left coarse, came out 100x too dark).
@@ -175,6 +176,13 @@ class Grid:
 #: (measured: 4 keeps the Room's clusters, and halves the over-cut nodes of a model
 #: inside a sky sphere, ``scenes/sky_dome.xml``)
 FOOTPRINT_CELL = 4.0
+
+#: the members of a cluster whose common cut holds at least this share of
+#: ``max_cut_size`` search from the roots (step 5): a member's cut only grows from its
+#: start, so from such a cut most reach the cap and search again, tracing their start
+#: cut's rays twice (measured on the bulbs at 128x96: 88% of the members whose common cut
+#: held 950-1,000 nodes reached the cap, 10% of those at 800-900)
+NEAR_CAP = 0.95
 
 
 def footprints(p: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:
@@ -488,7 +496,8 @@ class SpatialCoherence(CoherenceStrategy):
                         "nodes": dr.zeros(mi.UInt32, n)}
         parts = {k: ([], []) for k in s.trees}
         self._rep_total = np.zeros(multi.size)   # the total a member's coarsening expects
-        rep_limited = np.zeros(multi.size, bool)  # the common cut stopped at max_cut_size
+        rep_limited = np.zeros(multi.size, bool)  # the common cut at (or near) the cap
+        near_cap = int(np.ceil(NEAR_CAP * s.max_cut_size))
         exact = self.exact_common_cuts
         roots = np.concatenate([cl.rep[multi], singles]) if exact else cl.rep[multi]
         for a in range(0, roots.size, self.batch_points):
@@ -506,7 +515,8 @@ class SpatialCoherence(CoherenceStrategy):
             res = self.run(pts.take(u32(r)), keep_cuts=int(m.size), policy=policy,
                            threshold_scale=self.opts.common_cut_relax, final_check=exact)
             self._rep_total[a:a + m.size] = np.asarray(res.radiance_mean())[:m.size]
-            rep_limited[a:a + m.size] = np.asarray(res.limited)[:m.size]
+            rep_limited[a:a + m.size] = (np.asarray(res.limited)[:m.size] |
+                                         (np.asarray(res.cut_size)[:m.size] >= near_cap))
             if exact and not share:
                 self._put(pos[r], res)
                 self._rep_share(res, m.size, r.size)
@@ -542,8 +552,9 @@ class SpatialCoherence(CoherenceStrategy):
         return sorted_pts
 
     def _search_limited_clusters(self, sorted_pts: ShadingPoints, limited: np.ndarray) -> None:
-        """The members of the clusters whose common cut stopped at ``max_cut_size``
-        (``limited``: their indices) search from the roots, as in ``none``: from a common
+        """The members of the clusters whose common cut stopped at (or near:
+        :data:`NEAR_CAP`) ``max_cut_size`` (``limited``: their indices) search from the
+        roots, as in ``none``: from a common
         cut that holds the whole budget a member could refine nothing, and its cut would be
         the one the representative's bounds chose (a point behind a hidden lamp, whose
         light reaches it through nodes the representative left coarse, came out 100x too
