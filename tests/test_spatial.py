@@ -108,6 +108,31 @@ def test_members_stop_at_the_size_cap_only_with_their_own_cut(mode):
         assert sp["limited_clusters"] > 0 and sp["members_from_roots"] > 0, sp
 
 
+def test_members_near_the_cap_search_from_the_roots(monkeypatch):
+    """The members of a cluster whose common cut holds ``NEAR_CAP`` of ``max_cut_size``
+    search from the roots (most would reach the cap from it and search again). With the
+    share at 0 every cluster is near the cap: every point then gets its own search from
+    the roots, so the image is ``none``'s and the members' rays are ``none``'s rays; at 1
+    only the clusters at the cap are."""
+    from lightcuts_mi.coherence import spatial
+
+    scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(32, 32))
+    params = dict(area_vpls=256, indirect_vpls=0, vpl_seed=0, estimator="bounded",
+                  max_cut_size=64)
+    none, i_none = _render(scene, "none", **params)
+    monkeypatch.setattr(spatial, "NEAR_CAP", 0.0)
+    spat, i_spat = _render(scene, "spatial", **params)
+    sp = i_spat.stats["spatial"]
+    assert sp["limited_clusters"] == sp["clusters"] > 0
+    assert sp["members_from_roots"] > 0 and sp["members_searched_again"] == 0
+    np.testing.assert_array_equal(spat, none)
+    for k in ("shadow_rays", "nodes_evaluated", "cut_limited_points"):
+        assert i_spat.stats[k] == i_none.stats[k], (k, sp)
+    monkeypatch.setattr(spatial, "NEAR_CAP", 1.0)
+    _, i_cap = _render(scene, "spatial", **params)
+    assert 0 < i_cap.stats["spatial"]["limited_clusters"] < sp["clusters"]
+
+
 def test_adjustments_lower_over_cut_events():
     """Each adjustment coarsens the common cut: fewer over-cut events than without it
     (counted on the members' coarsened start cuts; without the members' coarsening the
