@@ -112,8 +112,8 @@ def test_members_near_the_cap_search_from_the_roots(monkeypatch):
     """The members of a cluster whose common cut holds ``NEAR_CAP`` of ``max_cut_size``
     search from the roots (most would reach the cap from it and search again). With the
     share at 0 every cluster is near the cap: every point then gets its own search from
-    the roots, so the image is ``none``'s and the members' rays are ``none``'s rays; at 1
-    only the clusters at the cap are."""
+    the roots, so the image, the rays and the nodes are ``none``'s; at 1 only the clusters
+    at the cap are."""
     from lightcuts_mi.coherence import spatial
 
     scene = load_scene(os.path.join(SCENES, "cbox_area.xml"), res=(32, 32))
